@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from crowdmocap.errors import ConfigError
+
+GHOST_RULES = ("comotion", "duration")
+LINK_PREDICTORS = ("flow", "linear")
+
 
 @dataclass(frozen=True, kw_only=True)
 class LabelingOptions:
@@ -23,6 +28,69 @@ class LabelingOptions:
         Grouping: largest distance along the lane while both are seen (paper 0.33 m).
     link_max_gap_s
         Longest gap bridged by linear extrapolation along the lane (paper 2 s).
+    group_max_span_m
+        Grouping: largest 3-D distance between two markers of one participant.
+    group_rigid_std_m
+        Grouping: largest standard deviation of the 3-D distance between two markers
+        of one participant while both are seen (rigid body).
+    group_sample_rate_hz
+        Grouping compares fragments on frames sub-sampled to about this rate.
+    max_markers
+        Most markers a participant wears (a group never holds more at once).
+    track_min_duration_s
+        Shortest group used to build participant tracks (shorter ones are assigned
+        afterwards, marker by marker).
+    link_predictor
+        ``"flow"`` (default: a gap is bridged by following the crowd's local velocity
+        along the lane) or ``"linear"`` (the paper: the group's own velocity).
+    link_search_gap_s
+        Longest gap considered by the global assignment, in seconds.
+    link_overlap_s
+        Longest time two groups of one participant may overlap and still be linked.
+    link_gate_m
+        Largest mismatch along the lane of a link at zero gap, in metres.
+    link_gate_growth_m_per_s
+        Growth of the link gate with the gap, in metres per second.
+    link_no_link_cost_m
+        Cost of leaving a group end (or start) unlinked in the global assignment.
+    link_order_penalty_m
+        Extra cost of a link per neighbour it makes the walker pass (single file).
+    link_relax_scales
+        With a known participant count and too many chains, the linking is re-run with
+        gates and no-link cost scaled by each of these in turn (default: none; chains
+        left over are absorbed by the participant they follow instead).
+    assign_mean_distance_m
+        Assignment of a fragment to a participant track: largest mean distance.
+    assign_max_distance_m
+        Assignment of a fragment to a participant track: largest distance.
+    assign_lateral_tolerance_m
+        Lateral distance to the track centre that costs nothing (half a body width).
+    static_speed_m_per_s
+        A group slower than this over its whole life is static (reflection candidate).
+    static_min_duration_s
+        A static lone marker lasting longer than this may be a reflection.
+    static_radius_m
+        A fragment that never leaves a disc of this radius is static.
+    static_max_companion_share
+        A long static fragment with a companion marker nearby on less than this share of
+        its frames is a reflection.
+    lane_half_width_m
+        Half the width of the walking lane (markers farther from the centre line are
+        outside it).
+    body_height_range_m
+        Heights ``(low, high)`` between which a participant's markers are found.
+    jump_distance_m
+        A fragment whose position changes by more than this between two frames is
+        split there (its point jumped to another marker).
+    name_max_misfit_m
+        A fragment farther than this (root mean square) from every marker role of its
+        participant's body is a ghost.
+    name_centre_window_s
+        Half-window (seconds) over which a participant's body centre is averaged when
+        naming markers.
+    assign_max_drift_m
+        A fragment whose offset along the lane from the participant's centre changes by
+        more than this between its first and last sample does not move with them.
     """
 
     ghost_rule: str = "comotion"
@@ -30,3 +98,63 @@ class LabelingOptions:
     group_mean_distance_m: float = 0.13
     group_max_distance_m: float = 0.33
     link_max_gap_s: float = 2.0
+    group_max_span_m: float = 0.6
+    group_rigid_std_m: float = 0.05
+    group_sample_rate_hz: float = 40.0
+    max_markers: int = 4
+    track_min_duration_s: float = 0.25
+    link_predictor: str = "flow"
+    link_search_gap_s: float = 7.0
+    link_overlap_s: float = 1.0
+    link_gate_m: float = 0.3
+    link_gate_growth_m_per_s: float = 0.12
+    link_no_link_cost_m: float = 0.35
+    link_order_penalty_m: float = 0.5
+    link_relax_scales: tuple[float, ...] = ()
+    assign_mean_distance_m: float = 0.15
+    assign_max_distance_m: float = 0.35
+    assign_lateral_tolerance_m: float = 0.3
+    static_speed_m_per_s: float = 0.03
+    static_min_duration_s: float = 2.0
+    static_radius_m: float = 0.05
+    static_max_companion_share: float = 0.5
+    lane_half_width_m: float = 0.6
+    body_height_range_m: tuple[float, float] = (0.9, 2.3)
+    jump_distance_m: float = 0.06
+    name_max_misfit_m: float = 0.1
+    name_centre_window_s: float = 0.75
+    assign_max_drift_m: float = 0.12
+
+    def __post_init__(self) -> None:
+        if self.ghost_rule not in GHOST_RULES:
+            raise ConfigError(
+                f"Expected ghost_rule to be one of {', '.join(GHOST_RULES)}, "
+                f"but got {self.ghost_rule!r}."
+            )
+        if self.link_predictor not in LINK_PREDICTORS:
+            raise ConfigError(
+                f"Expected link_predictor to be one of {', '.join(LINK_PREDICTORS)}, "
+                f"but got {self.link_predictor!r}."
+            )
+        if self.max_markers < 1:
+            raise ConfigError(f"Expected max_markers >= 1, but got {self.max_markers}.")
+        positive = (
+            "ghost_min_duration_s",
+            "group_mean_distance_m",
+            "group_max_distance_m",
+            "group_sample_rate_hz",
+            "link_gate_m",
+            "assign_mean_distance_m",
+            "assign_max_distance_m",
+            "jump_distance_m",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not value > 0:
+                raise ConfigError(f"Expected {name} > 0, but got {value!r}.")
+        low, high = self.body_height_range_m
+        if not low < high:
+            raise ConfigError(
+                f"Expected body_height_range_m = (low, high) with low < high, "
+                f"but got {self.body_height_range_m!r}."
+            )

@@ -4,23 +4,72 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from crowdmocap.errors import ConfigError
+
+_ORIENTATIONS = ("lane", "velocity")
+_SKELETONS = ("paper", "pairs")
+
 
 @dataclass(frozen=True, kw_only=True)
 class EstimationOptions:
     """Parameters of the position estimation (paper section 3.3 and 4.1).
+
+    The first five fields are the paper's (section 4.1 values); the others tune the
+    project's default method and the safety limits of both methods.
 
     Parameters
     ----------
     t0_s
         Initial window duration and increment of the adaptive window (paper 0.1 s).
     n_coefficients
-        ``(N1, N2, N3)``: polynomial coefficients in x, y and z (paper 2, 2, 1).
+        ``(N1, N2, N3)``: polynomial coefficients in x, y and z (paper 2, 2, 1); each
+        1 (constant) or 2 (linear).
     min_samples_factor
         The window grows until it holds ``factor * max(N_k)`` measurements (paper 10).
     long_gap_s
-        Gaps longer than this use lane neighbours (paper 2 s).
+        Gaps longer than this use lane neighbours (paper 2 s). In the default method
+        gaps longer than this are *candidates* for neighbours: the method is chosen by
+        self-calibration on artificial gaps.
     orientation
-        ``"lane"`` (direction of the lane, the paper) or ``"velocity"``.
+        ``"lane"`` (direction of the lane, the paper) or ``"velocity"`` (direction of
+        the horizontal velocity, the lane direction where the participant is slower
+        than ``stop_speed``).
+    skeleton
+        ``"paper"`` (median over frames where all four markers are seen, in the body
+        frame given by the markers) or ``"pairs"`` (median of every measured pair of
+        markers in the orientation frame, combined by least squares: works when the
+        four are never seen together). ``None`` chooses per method (paper: ``"paper"``,
+        default: ``"pairs"``).
+    short_gap_s
+        Default method: gaps up to this long are labeled ``fit``, longer ones
+        ``interpolated`` or ``neighbours``.
+    velocity_window_s
+        Default method: one-sided window of the velocity estimate at a gap boundary.
+    level_window_s
+        Default method: one-sided window of the across-lane and height levels at a
+        gap boundary (about one stride, to average out the gait sway).
+    relax_s
+        Default method: time constant with which the boundary deviation from that
+        level decays inside a gap.
+    end_window_s
+        Default method: window of the lane speed held before the first and after the
+        last sample.
+    max_speed
+        Upper bound (m/s) of any speed used to extrapolate or interpolate.
+    max_acceleration
+        Default method: bound (m/s^2) of the mean acceleration across a gap; a gap's
+        boundary velocity differs from its mean velocity by at most
+        ``max_acceleration * duration / 2`` (guards against velocities fitted to a
+        few noisy frames).
+    stop_speed
+        Below this speed (m/s) a participant is taken as standing (velocity
+        orientation falls back to the lane direction).
+    calibrate
+        Default method: choose between lane interpolation and neighbours by hiding
+        artificial gaps of well-measured stretches (self-calibration).
+    max_window_s
+        Paper method: longest adaptive window before a frame is left to the
+        neighbours or the end extrapolation.
     """
 
     t0_s: float = 0.1
@@ -28,3 +77,49 @@ class EstimationOptions:
     min_samples_factor: int = 10
     long_gap_s: float = 2.0
     orientation: str = "lane"
+    skeleton: str | None = None
+    short_gap_s: float = 0.25
+    velocity_window_s: float = 0.6
+    level_window_s: float = 0.55
+    relax_s: float = 0.15
+    end_window_s: float = 1.0
+    max_speed: float = 2.5
+    max_acceleration: float = 0.5
+    stop_speed: float = 0.1
+    calibrate: bool = True
+    max_window_s: float = 4.5
+
+    def __post_init__(self) -> None:
+        if self.orientation not in _ORIENTATIONS:
+            raise ConfigError(
+                f"Expected orientation in {_ORIENTATIONS}, but got {self.orientation!r}.",
+                hint="use 'lane' for ring or oval trials, 'velocity' for free walking",
+            )
+        if self.skeleton is not None and self.skeleton not in _SKELETONS:
+            raise ConfigError(
+                f"Expected skeleton in {_SKELETONS} or None, but got {self.skeleton!r}."
+            )
+        if len(self.n_coefficients) != 3 or any(n not in (1, 2) for n in self.n_coefficients):
+            raise ConfigError(
+                f"Expected n_coefficients of three values 1 or 2, but got {self.n_coefficients}.",
+                hint="the vectorised fit solves constant or linear polynomials (paper 2, 2, 1)",
+            )
+        positive = {
+            "t0_s": self.t0_s,
+            "long_gap_s": self.long_gap_s,
+            "short_gap_s": self.short_gap_s,
+            "velocity_window_s": self.velocity_window_s,
+            "level_window_s": self.level_window_s,
+            "relax_s": self.relax_s,
+            "end_window_s": self.end_window_s,
+            "max_speed": self.max_speed,
+            "max_acceleration": self.max_acceleration,
+            "max_window_s": self.max_window_s,
+        }
+        for name, value in positive.items():
+            if not value > 0:
+                raise ConfigError(f"Expected {name} > 0, but got {value!r}.")
+        if self.min_samples_factor < 1:
+            raise ConfigError(
+                f"Expected min_samples_factor >= 1, but got {self.min_samples_factor}."
+            )

@@ -1,0 +1,292 @@
+"""Floor levelling (paper section 3.1, made unbiased).
+
+The paper fits one plane ``z = a x + b y + c`` through every sample and rotates its
+normal to the vertical. Markers sit at different heights (heads, shoulders, tall and
+short people), and where they are seen is not uniform (a jam, occlusion), so that plane
+is tilted with respect to the floor: we measured 0.05-1.4 degrees of error.
+
+The default (``floor="robust"``) uses what is exactly true instead: every marker keeps
+a constant height above the floor while it travels, so all samples satisfy
+``z = a x + b y + c_k`` with one intercept ``c_k`` per fragment and shared slopes. The
+fixed-effects fit demeans each fragment (a fragment that travels far weighs more, one
+that does not move weighs nothing: static reflections drop out by construction) and
+solves for ``a, b`` by iteratively reweighted least squares with Huber weights, so gait
+bob, noise and moving ghosts do not pull it. A fragment whose height steps by more
+than 5 cm between consecutive samples (it switched to another marker) is cut there,
+each piece with its own intercept.
+
+``z = 0`` cannot be seen (no marker lies on the floor); see
+:attr:`~crowdmocap.geometry.options.LaneOptions.floor_height` for the rule used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.data import Capture
+from crowdmocap.errors import EstimationError
+from crowdmocap.geometry.lane import Alignment
+from crowdmocap.geometry.options import LaneOptions
+
+__all__ = ["FloorFit", "fit_floor", "fit_floor_details", "rotation_to_vertical"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Huber tuning constant (95 % efficiency under Gaussian noise).
+_HUBER_K = 1.345
+#: Height step between consecutive samples of a fragment taken as a switch of marker
+#: (walking changes a marker's height by about 1 cm per 30 ms at most), metres.
+_HEIGHT_JUMP_M = 0.05
+#: Iterations over which the robust scale is re-estimated before being held fixed.
+_SCALE_ITERATIONS = 4
+#: Smallest robust noise scale in metres (keeps noise-free scenes well posed).
+_MIN_SCALE_M = 1e-4
+#: Range of plausible median marker heights for the ``"origin"`` rule, metres.
+_PLAUSIBLE_MEDIAN_M = (0.8, 2.2)
+
+
+@dataclass(frozen=True)
+class FloorFit:
+    """Result of the floor levelling.
+
+    Parameters
+    ----------
+    alignment
+        Rotation (normal to vertical) and vertical translation (``z = 0`` on the floor);
+        no horizontal translation.
+    normal
+        ``(3,)`` unit floor normal in the input frame (pointing up).
+    slopes
+        ``(a, b)`` of ``z = a x + b y + c`` in the input frame.
+    tilt_deg
+        Angle between the input's z axis and the floor normal, in degrees.
+    method
+        ``"robust"`` or ``"regression"``.
+    height_rule
+        Rule that placed ``z = 0``: ``"origin"`` or ``"head"``.
+    residual_scale
+        Robust scale (1.4826 MAD) of the plane residuals in metres.
+    n_samples
+        Samples used.
+    n_fragments
+        Fragments used (robust method; fragments of one sample carry no information).
+    """
+
+    alignment: Alignment
+    normal: FloatArray
+    slopes: tuple[float, float]
+    tilt_deg: float
+    method: str
+    height_rule: str
+    residual_scale: float
+    n_samples: int
+    n_fragments: int
+
+    def to_dict(self) -> dict[str, object]:
+        """Return a JSON-ready summary (for ``summary.json``)."""
+        return {
+            "method": self.method,
+            "height_rule": self.height_rule,
+            "tilt_deg": self.tilt_deg,
+            "normal": self.normal.tolist(),
+            "residual_scale_m": self.residual_scale,
+            "n_samples": self.n_samples,
+            "n_fragments": self.n_fragments,
+        }
+
+
+def rotation_to_vertical(normal: FloatArray) -> FloatArray:
+    """Return the smallest rotation that maps ``normal`` onto ``+z``.
+
+    Parameters
+    ----------
+    normal
+        ``(3,)`` vector with a positive z component (need not be unit).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3, 3)`` proper rotation ``R`` with ``R @ normal / |normal| = (0, 0, 1)``; it
+        turns about the horizontal axis ``normal x z``, so headings change as little as
+        possible.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    v = np.array([n[1], -n[0], 0.0])  # n x e_z
+    cos = n[2]
+    skew = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    rotation = np.eye(3) + skew + skew @ skew / (1.0 + cos)
+    # Re-orthonormalise against rounding.
+    u, _, vt = np.linalg.svd(rotation)
+    return np.asarray(u @ vt, dtype=np.float64)
+
+
+def _even_rows(n: int, limit: int) -> IntArray:
+    """At most ``limit`` row indices spread evenly over ``range(n)``."""
+    if n <= limit:
+        return np.arange(n, dtype=np.int64)
+    return np.linspace(0, n - 1, limit).astype(np.int64)
+
+
+def _mad_scale(residuals: FloatArray) -> float:
+    return float(max(1.4826 * np.median(np.abs(residuals)), _MIN_SCALE_M))
+
+
+def _fixed_effects_slopes(
+    xyz: FloatArray, group: IntArray, *, max_iterations: int = 50
+) -> tuple[float, float, float]:
+    """Huber IRLS for ``z = a x + b y + c_group``; return ``(a, b, scale)``.
+
+    ``group`` must be non-decreasing (samples of a group contiguous), numbered from 0.
+    """
+    n_groups = int(group[-1]) + 1
+    counts = np.bincount(group, minlength=n_groups)
+    x, y, z = (np.ascontiguousarray(xyz[:, k]) for k in range(3))
+    weight = np.ones(x.size)
+    slopes = np.zeros(2)
+    scale = _MIN_SCALE_M
+
+    def demean(values: FloatArray, total: FloatArray) -> FloatArray:
+        means = np.bincount(group, weight * values, n_groups) / total
+        return values - np.repeat(means, counts)
+
+    for iteration in range(max_iterations):
+        total = np.bincount(group, weight, n_groups)
+        total[total <= 0] = 1.0
+        xt, yt, zt = demean(x, total), demean(y, total), demean(z, total)
+        wx, wy = weight * xt, weight * yt
+        # einsum, not BLAS: threaded dot products of 1-D arrays are slow on busy machines.
+        sxx, sxy, syy = (np.einsum("i,i->", u, v) for u, v in ((wx, xt), (wx, yt), (wy, yt)))
+        normal_matrix = np.array([[sxx, sxy], [sxy, syy]])
+        rhs = np.array([np.einsum("i,i->", wx, zt), np.einsum("i,i->", wy, zt)])
+        spread = np.trace(normal_matrix) / max(weight.sum(), 1.0)
+        if spread < 1e-6 or np.linalg.cond(normal_matrix) > 1e8:
+            raise EstimationError(
+                "Cannot level the floor: the markers do not travel horizontally in two "
+                f"directions (mean within-fragment spread {np.sqrt(spread):.3g} m).",
+                hint="give a capture where people walk along the lane, or set "
+                'lane.floor = "regression"',
+            )
+        new = np.linalg.solve(normal_matrix, rhs)
+        residual = zt - new[0] * xt - new[1] * yt
+        if iteration < _SCALE_ITERATIONS:  # then frozen: IRLS with a fixed scale
+            scale = _mad_scale(residual)
+        threshold = _HUBER_K * scale
+        magnitude = np.abs(residual)
+        weight = threshold / np.maximum(magnitude, threshold)
+        converged = np.max(np.abs(new - slopes)) < 1e-9
+        slopes = new
+        if converged:
+            break
+    return float(slopes[0]), float(slopes[1]), scale
+
+
+def _regression_slopes(xyz: FloatArray) -> tuple[float, float, float]:
+    """The paper's plane ``z = a x + b y + c`` through all samples (ordinary LSQ)."""
+    design = np.column_stack((xyz[:, 0], xyz[:, 1], np.ones(len(xyz))))
+    coef, *_ = np.linalg.lstsq(design, xyz[:, 2], rcond=None)
+    residual = xyz[:, 2] - design @ coef
+    return float(coef[0]), float(coef[1]), _mad_scale(residual)
+
+
+def _floor_offset(heights: FloatArray, options: LaneOptions) -> tuple[float, str]:
+    """Vertical translation putting the floor at ``z = 0``, and the rule used.
+
+    ``heights`` are levelled sample heights with the floor through the input origin.
+    """
+    rule = options.floor_height
+    if rule == "auto":
+        median = float(np.median(heights))
+        low, high = _PLAUSIBLE_MEDIAN_M
+        rule = "origin" if low <= median <= high else "head"
+    if rule == "origin":
+        return 0.0, "origin"
+    # Head markers are one of four markers and the highest: the centre of the top
+    # quarter of the samples is the median head level.
+    head_level = float(np.quantile(heights, 0.875))
+    return options.head_height - head_level, "head"
+
+
+def fit_floor_details(capture: Capture, *, options: LaneOptions) -> FloorFit:
+    """Level the floor of a capture and say how.
+
+    Parameters
+    ----------
+    capture
+        The capture, in metres in the input frame.
+    options
+        ``options.floor`` picks the method, ``options.floor_height`` the ``z = 0`` rule,
+        ``options.max_samples`` the subsample size.
+
+    Returns
+    -------
+    FloorFit
+        The alignment and facts about the fit.
+
+    Raises
+    ------
+    EstimationError
+        When the capture holds too few samples, or they do not move horizontally.
+    """
+    if capture.n_samples < 10:
+        raise EstimationError(
+            f"Cannot level the floor from {capture.n_samples} samples; expected at least 10.",
+            path=capture.source or None,
+            hint="check that the capture holds marker data",
+        )
+    rows = _even_rows(capture.n_samples, options.max_samples)
+    xyz = np.asarray(capture.samples[rows], dtype=np.float64)
+    # Centre for conditioning; slopes do not change.
+    xyz = xyz - np.median(xyz, axis=0)
+    if options.floor == "regression":
+        a, b, scale = _regression_slopes(xyz)
+        n_fragments = capture.n_fragments
+    else:
+        fragment = capture.sample_fragment()[rows]
+        counts = np.bincount(fragment, minlength=capture.n_fragments)
+        keep = counts[fragment] >= 2
+        if keep.sum() < 10:
+            raise EstimationError(
+                "Cannot level the floor: fewer than 10 samples lie in fragments of two "
+                "samples or more.",
+                path=capture.source or None,
+                hint='set lane.floor = "regression"',
+            )
+        kept, kept_xyz = fragment[keep], xyz[keep]
+        # A new group where the fragment changes or its height jumps (a fragment that
+        # switches to another marker): each group keeps one height.
+        jump = np.abs(np.diff(kept_xyz[:, 2])) > _HEIGHT_JUMP_M
+        new_group = (kept[1:] != kept[:-1]) | jump
+        group = np.concatenate(([0], np.cumsum(new_group))).astype(np.int64)
+        a, b, scale = _fixed_effects_slopes(kept_xyz, group)
+        n_fragments = int(group.max()) + 1
+    normal = np.array([-a, -b, 1.0]) / np.sqrt(1.0 + a * a + b * b)
+    rotation = rotation_to_vertical(normal)
+    heights = np.asarray(capture.samples[rows], dtype=np.float64) @ normal
+    offset, rule = _floor_offset(heights, options)
+    alignment = Alignment(rotation, np.array([0.0, 0.0, offset]))
+    tilt = float(np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0))))
+    return FloorFit(
+        alignment=alignment,
+        normal=normal,
+        slopes=(a, b),
+        tilt_deg=tilt,
+        method=options.floor,
+        height_rule=rule,
+        residual_scale=scale,
+        n_samples=int(rows.size),
+        n_fragments=n_fragments,
+    )
+
+
+def fit_floor(capture: Capture, *, options: LaneOptions) -> Alignment:
+    """Return the rotation that levels the floor and puts it at ``z = 0``.
+
+    See :func:`fit_floor_details` for the parameters; this returns only its
+    ``alignment`` (rotation plus vertical translation, no horizontal translation).
+    """
+    return fit_floor_details(capture, options=options).alignment

@@ -1,0 +1,227 @@
+"""Read the points of a C3D file straight into a compact :class:`~crowdmocap.data.Capture`.
+
+The header and parameters are parsed and validated by :mod:`crowdmocap.io.c3d_layout`;
+the point block is then read in chunks of frames with numpy, in two passes: the first
+finds which samples are valid (a one-byte mask per point and frame, 1/16 of a float
+file), the second copies only the valid samples to their place in the fragment
+blocks. No dense array of the whole file is ever built, so a long raw trial costs
+about its valid samples in memory.
+
+A sample is *missing* when its residual word is negative, a coordinate is not finite,
+or it is exactly ``(0, 0, 0)``.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.data import Capture
+from crowdmocap.errors import InputNotFoundError, InvalidFileError
+from crowdmocap.io.c3d_layout import (
+    BLOCK,
+    PROCESSOR_DEC,
+    PROCESSOR_MIPS,
+    C3DLayout,
+    decode_dec_float,
+    parse_layout,
+)
+from crowdmocap.io.units import resolve_units, unit_factor
+
+__all__ = ["read_c3d", "read_c3d_layout"]
+
+#: Bytes of the file decoded at once.
+CHUNK_BYTES = 1 << 24
+
+
+def _open_checked(path: str | os.PathLike[str]) -> tuple[Path, int]:
+    path = Path(path)
+    if not path.exists():
+        raise InputNotFoundError(
+            "Input file not found", path=str(path), hint="check the path and the file name"
+        )
+    if not path.is_file():
+        raise InvalidFileError(
+            "Expected a file, but got a folder or a special file",
+            path=str(path),
+            hint="give the path of a .c3d or .csv file",
+        )
+    return path, path.stat().st_size
+
+
+def read_c3d_layout(path: str | os.PathLike[str]) -> C3DLayout:
+    """Read and validate the header and parameters of a C3D file (no point data).
+
+    Raises
+    ------
+    InputNotFoundError
+        When the file does not exist.
+    InvalidFileError
+        When it is not a readable C3D file.
+    """
+    path, size = _open_checked(path)
+    try:
+        with path.open("rb") as handle:
+            head = handle.read(BLOCK)
+            if len(head) < BLOCK:
+                raise InvalidFileError(
+                    f"Expected a C3D file of at least 512 bytes, but got {len(head)} bytes",
+                    path=str(path),
+                    hint="the file is empty or truncated; copy it again",
+                )
+            param_start = max(head[0] - 1, 0) * BLOCK
+            # The parameter section is at most 255 blocks long.
+            rest = handle.read(max(param_start + 256 * BLOCK - BLOCK, 0))
+    except OSError as exc:
+        raise InvalidFileError(
+            f"Cannot read the file: {exc.strerror or exc}", path=str(path)
+        ) from exc
+    try:
+        return parse_layout(head + rest, size, path=str(path))
+    except InvalidFileError:
+        raise
+    except (struct.error, ValueError, IndexError, OverflowError) as exc:
+        # parse_layout checks every offset; this is a safety net for what it missed.
+        raise InvalidFileError(
+            f"Unreadable C3D header or parameters ({type(exc).__name__}: {exc})",
+            path=str(path),
+            hint="the file is corrupted; export it again from the capture software",
+        ) from exc
+
+
+def _chunks(
+    handle: object, layout: C3DLayout, frames_per_chunk: int
+) -> Iterator[tuple[int, NDArray[np.bool_], NDArray[Any]]]:
+    """Yield ``(first frame, valid mask (k, n), xyz (k, n, 3) in file units)`` chunks."""
+    n, k_max = layout.n_points, frames_per_chunk
+    frame_bytes, word = layout.frame_bytes, layout.word_bytes
+    buffer = bytearray(k_max * frame_bytes)
+    view = memoryview(buffer)
+    read = handle.readinto  # type: ignore[attr-defined]
+    handle.seek(layout.data_offset)  # type: ignore[attr-defined]
+    frame = 0
+    while frame < layout.n_frames:
+        k = min(k_max, layout.n_frames - frame)
+        got = read(view[: k * frame_bytes])
+        if got != k * frame_bytes:
+            raise InvalidFileError(
+                f"Expected {layout.n_frames} frames, but the file ends in frame {frame + 1}",
+                hint="the file is truncated; copy the complete file again",
+            )
+        raw = np.frombuffer(buffer, dtype=np.uint8, count=k * frame_bytes)
+        if layout.processor == PROCESSOR_DEC and layout.is_float:
+            points = raw.reshape(k, frame_bytes)[:, : layout.point_bytes]
+            values: NDArray[Any] = decode_dec_float(np.ascontiguousarray(points)).reshape(k, n, 4)
+        else:
+            order = ">" if layout.processor == PROCESSOR_MIPS else "<"
+            dtype = np.dtype(f"{order}f4" if layout.is_float else f"{order}i2")
+            values = np.ndarray(
+                shape=(k, n, 4),
+                dtype=dtype,
+                buffer=buffer,
+                offset=0,
+                strides=(frame_bytes, 4 * word, word),
+            )
+        xyz = values[..., :3]
+        residual = values[..., 3]
+        with np.errstate(invalid="ignore"):
+            valid = (residual >= 0) & (xyz != 0).any(axis=-1)
+            if layout.is_float:
+                valid &= np.isfinite(xyz).all(axis=-1)
+        yield frame, valid, xyz
+        frame += k
+
+
+def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Capture:
+    """Read the points of a C3D file.
+
+    Parameters
+    ----------
+    path
+        The ``.c3d`` file (opened read-only).
+    units
+        Length unit of the file's coordinates, overriding ``POINT:UNITS``.
+
+    Returns
+    -------
+    capture
+        Samples in metres, one fragment per maximal run of valid samples of a point,
+        fragments in point-major order sorted by start; frame rate from ``POINT:RATE``
+        (or the header), ``first_frame`` from the header, ``software`` from
+        ``MANUFACTURER:SOFTWARE`` (or ``COMPANY``) when present.
+
+    Raises
+    ------
+    InputNotFoundError
+        When the file does not exist.
+    InvalidFileError
+        When it is not a C3D file, or is corrupted or truncated.
+
+    Warns
+    -----
+    UnitsWarning
+        When the file gives no known unit and ``units`` is not given (mm is assumed).
+    """
+    layout = read_c3d_layout(path)
+    name = str(path)
+    chosen = resolve_units(layout.text("POINT:UNITS"), units, path=name)
+    factor = unit_factor(chosen) * layout.scale
+    n_frames, n_points = layout.n_frames, layout.n_points
+    frames_per_chunk = max(1, min(CHUNK_BYTES // max(layout.frame_bytes, 1), max(n_frames, 1)))
+    mask = np.zeros((n_frames, n_points), dtype=bool)
+    try:
+        with Path(path).open("rb") as handle:
+            if n_points and n_frames:
+                for frame, valid, _ in _chunks(handle, layout, frames_per_chunk):
+                    mask[frame : frame + valid.shape[0]] = valid
+            counts = mask.sum(axis=0, dtype=np.int64)
+            base = np.concatenate(([0], np.cumsum(counts)))
+            samples = np.empty((int(base[-1]), 3), dtype=np.float64)
+            if samples.shape[0]:
+                seen = np.zeros(n_points, dtype=np.int64)
+                for _, valid, xyz in _chunks(handle, layout, frames_per_chunk):
+                    rank = np.cumsum(valid, axis=0, dtype=np.int64)
+                    rank += seen - 1
+                    rows, cols = np.nonzero(valid)
+                    dest = base[cols] + rank[rows, cols]
+                    samples[dest] = np.asarray(xyz[rows, cols], dtype=np.float64) * factor
+                    seen += valid.sum(axis=0, dtype=np.int64)
+    except InvalidFileError as exc:
+        raise InvalidFileError(exc.message, path=name, hint=exc.hint) from exc
+    except OSError as exc:
+        raise InvalidFileError(f"Cannot read the file: {exc.strerror or exc}", path=name) from exc
+    point, start, offset = _runs(mask)
+    software = layout.text("MANUFACTURER:SOFTWARE") or layout.text("MANUFACTURER:COMPANY")
+    return Capture(
+        frame_rate=layout.frame_rate,
+        n_frames=n_frames,
+        labels=layout.labels(),
+        fragment_point=point,
+        fragment_start=start,
+        fragment_offset=offset,
+        samples=samples,
+        first_frame=layout.first_frame,
+        units=chosen,
+        software=software,
+        source=name,
+    )
+
+
+def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], ...]:
+    """Fragments (point, start, offset) of a ``(n_frames, n_points)`` validity mask."""
+    n_frames, n_points = mask.shape
+    padded = np.zeros((n_points, n_frames + 2), dtype=np.int8)
+    padded[:, 1:-1] = mask.T
+    change = np.diff(padded, axis=1)
+    del padded
+    point, start = np.nonzero(change == 1)
+    _, stop = np.nonzero(change == -1)
+    lengths = stop - start
+    offset = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
+    return point.astype(np.int64), start.astype(np.int64), offset

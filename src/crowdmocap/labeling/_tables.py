@@ -1,0 +1,118 @@
+"""Per-sample lane coordinates shared by the labeling stages."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.data import Capture
+from crowdmocap.geometry.lane import Lane
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def circular_difference(a: FloatArray, b: FloatArray, period: float) -> FloatArray:
+    """Return ``a - b`` wrapped into ``[-period / 2, period / 2)``."""
+    return np.mod(np.asarray(a) - np.asarray(b) + period / 2, period) - period / 2
+
+
+def unwrap_segments(values: FloatArray, segment_start: IntArray, period: float) -> FloatArray:
+    """Unwrap a concatenation of series, each restarting at the rows ``segment_start``.
+
+    Parameters
+    ----------
+    values
+        ``(n,)`` wrapped values (NaN not allowed).
+    segment_start
+        Sorted row indices where a new series begins (must include 0 when ``n > 0``).
+    period
+        Period of the wrapped values.
+
+    Returns
+    -------
+    FloatArray
+        ``(n,)`` values continuous within each series; the first value of a series
+        is kept as is.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return values.copy()
+    step = np.zeros_like(values)
+    step[1:] = circular_difference(values[1:], values[:-1], period)
+    step[segment_start] = 0.0
+    total = np.cumsum(step)
+    seg = np.searchsorted(segment_start, np.arange(values.size), side="right") - 1
+    return values[segment_start[seg]] + total - total[segment_start[seg]]
+
+
+@dataclass(frozen=True)
+class SampleTable:
+    """Lane coordinates of every sample of a capture.
+
+    Parameters
+    ----------
+    frame
+        ``(n_samples,)`` frame of each sample.
+    fragment
+        ``(n_samples,)`` fragment of each sample.
+    s
+        ``(n_samples,)`` position along the lane, unwrapped within each fragment.
+    s_wrapped
+        ``(n_samples,)`` position along the lane in ``[0, length)``.
+    d
+        ``(n_samples,)`` signed distance from the centre line (outwards).
+    z
+        ``(n_samples,)`` height above the floor.
+    period
+        Length of the lane.
+    """
+
+    frame: IntArray
+    fragment: IntArray
+    s: FloatArray
+    s_wrapped: FloatArray
+    d: FloatArray
+    z: FloatArray
+    period: float
+
+    @classmethod
+    def build(cls, capture: Capture, lane: Lane) -> SampleTable:
+        """Compute the table for ``capture`` (lane frame) on ``lane``."""
+        samples = capture.samples
+        s_wrapped, d = lane.to_lane(samples[:, :2])
+        s_wrapped = np.asarray(s_wrapped, dtype=np.float64)
+        s = unwrap_segments(s_wrapped, capture.fragment_offset[:-1], lane.length)
+        return cls(
+            frame=capture.sample_frame(),
+            fragment=capture.sample_fragment(),
+            s=s,
+            s_wrapped=s_wrapped,
+            d=np.asarray(d, dtype=np.float64),
+            z=samples[:, 2].copy(),
+            period=float(lane.length),
+        )
+
+
+def fragment_mean(values: FloatArray, offset: IntArray) -> FloatArray:
+    """Mean of ``values`` over each fragment's block of rows (``offset`` as in Capture)."""
+    if offset.size < 2:
+        return np.zeros(0)
+    sums = np.add.reduceat(values, offset[:-1])
+    return sums / np.diff(offset)
+
+
+def circular_mean(values: FloatArray, index: IntArray, n: int, period: float) -> FloatArray:
+    """Circular mean of ``values`` grouped by ``index`` (``n`` bins), in ``[0, period)``.
+
+    Empty bins are NaN.
+    """
+    angle = 2 * np.pi * np.asarray(values) / period
+    cos = np.bincount(index, np.cos(angle), minlength=n)
+    sin = np.bincount(index, np.sin(angle), minlength=n)
+    count = np.bincount(index, minlength=n)
+    out = np.mod(np.arctan2(sin, cos), 2 * np.pi) * period / (2 * np.pi)
+    out[count == 0] = np.nan
+    return out

@@ -1,0 +1,307 @@
+"""Participant tracks over the whole trial, and the assignment of every fragment to one.
+
+Once groups are linked into one chain per participant, each participant gets a centre
+along the lane on every frame (gaps bridged by following the crowd's velocity field from
+both ends). Every fragment, short or long, is then given to the participant whose centre
+it follows, or to no one: what moves with no participant is a ghost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
+from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.tracks import FlowField, GroupTracks, flow_path
+
+__all__ = [
+    "FragmentAssignment",
+    "ParticipantTracks",
+    "assign_fragments",
+    "build_participant_tracks",
+]
+
+
+@dataclass(frozen=True)
+class ParticipantTracks:
+    """Centre of each participant on every frame.
+
+    Parameters
+    ----------
+    s
+        ``(n_frames, n_participants)`` centre along the lane (unwrapped), NaN unknown.
+    d
+        ``(n_frames, n_participants)`` centre across the lane.
+    measured
+        ``(n_frames, n_participants)`` True where a group of the participant is seen.
+    period
+        Lane length.
+    """
+
+    s: FloatArray
+    d: FloatArray
+    measured: np.ndarray
+    period: float
+
+    @property
+    def n_participants(self) -> int:
+        """Number of participants."""
+        return int(self.s.shape[1])
+
+
+def build_participant_tracks(
+    tracks: GroupTracks,
+    members: list[IntArray],
+    flow: FlowField,
+    frame_rate: float,
+    n_frames: int,
+    *,
+    extrapolate_s: float | None = None,
+) -> ParticipantTracks:
+    """Join the tracks of each participant (``members[p]``) into one centre track.
+
+    Gaps are bridged along the crowd's flow from both ends; before the first and after
+    the last measured frame the centre follows the flow for ``extrapolate_s`` seconds
+    (None: to the ends of the trial).
+    """
+    period = tracks.period
+    n_p = len(members)
+    s_out = np.full((n_frames, n_p), np.nan)
+    d_out = np.full((n_frames, n_p), np.nan)
+    measured = np.zeros((n_frames, n_p), dtype=bool)
+    for p, groups in enumerate(members):
+        groups = groups[np.argsort(tracks.start[groups], kind="stable")]
+        total = np.zeros(n_frames)
+        total_d = np.zeros(n_frames)
+        weight = np.zeros(n_frames)
+        last_frame = -1
+        last_s = 0.0
+        for g in groups.tolist():
+            f0, f1 = int(tracks.start[g]), int(tracks.stop[g])
+            s = tracks.s[tracks.block(g)].copy()
+            if last_frame >= 0:
+                pred = last_s
+                if f0 > last_frame:
+                    pred = float(
+                        flow.advect(
+                            np.array([last_s]),
+                            np.array([last_frame / frame_rate]),
+                            np.array([f0 / frame_rate]),
+                        )[0]
+                    )
+                s += np.round((pred - s[0]) / period) * period
+            total[f0:f1] += s
+            total_d[f0:f1] += tracks.d[tracks.block(g)]
+            weight[f0:f1] += 1
+            if f1 - 1 >= last_frame:
+                last_frame, last_s = f1 - 1, float(s[-1])
+        seen = weight > 0
+        if not seen.any():
+            continue
+        s_p = np.where(seen, total / np.maximum(weight, 1), np.nan)
+        d_p = np.where(seen, total_d / np.maximum(weight, 1), np.nan)
+        frames = np.flatnonzero(seen)
+        # Bridge gaps from both ends along the flow, blended linearly.
+        jumps = np.flatnonzero(np.diff(frames) > 1)
+        for j in jumps.tolist():
+            a, b = int(frames[j]), int(frames[j + 1])
+            gap = np.arange(a + 1, b)
+            fwd = flow_path(flow, float(s_p[a]), a / frame_rate, gap, frame_rate)
+            bwd = flow_path(flow, float(s_p[b]), b / frame_rate, gap, frame_rate)
+            w = (gap - a) / (b - a)
+            s_p[gap] = (1 - w) * fwd + w * bwd
+            d_p[gap] = (1 - w) * d_p[a] + w * d_p[b]
+        reach = n_frames if extrapolate_s is None else round(extrapolate_s * frame_rate)
+        first, last = int(frames[0]), int(frames[-1])
+        before = np.arange(max(0, first - reach), first)
+        s_p[before] = flow_path(flow, float(s_p[first]), first / frame_rate, before, frame_rate)
+        d_p[before] = d_p[first]
+        after = np.arange(last + 1, min(n_frames, last + 1 + reach))
+        s_p[after] = flow_path(flow, float(s_p[last]), last / frame_rate, after, frame_rate)
+        d_p[after] = d_p[last]
+        s_out[:, p] = s_p
+        d_out[:, p] = d_p
+        measured[:, p] = seen
+    return ParticipantTracks(s_out, d_out, measured, period)
+
+
+@dataclass(frozen=True)
+class FragmentAssignment:
+    """Best participant of every fragment.
+
+    Parameters
+    ----------
+    participant
+        ``(n_fragments,)`` best participant, -1 when none is close enough.
+    mean_cost, max_cost
+        Mean and largest distance to that participant's centre (metres).
+    runner_up
+        Participant of the best alternative (-1 when none).
+    runner_up_cost
+        Its mean distance (inf when none).
+    """
+
+    participant: IntArray
+    mean_cost: FloatArray
+    max_cost: FloatArray
+    runner_up: IntArray
+    runner_up_cost: FloatArray
+
+
+def sample_costs(
+    table: SampleTable,
+    rows: IntArray,
+    participants: IntArray,
+    ptracks: ParticipantTracks,
+    lateral_tolerance: float,
+) -> FloatArray:
+    """Distance of samples ``rows`` to the centres of ``participants`` (same shape)."""
+    frame = table.frame[rows]
+    s_c = ptracks.s[frame, participants]
+    d_c = ptracks.d[frame, participants]
+    ds = np.abs(circular_difference(table.s_wrapped[rows], s_c, ptracks.period))
+    dd = np.maximum(np.abs(table.d[rows] - d_c) - lateral_tolerance, 0.0)
+    cost = ds + dd
+    return np.where(np.isfinite(cost), cost, 10.0)
+
+
+def _signed(
+    table: SampleTable, rows: IntArray, participants: IntArray, ptracks: ParticipantTracks
+) -> FloatArray:
+    """Signed offset along the lane of samples ``rows`` from the participants' centres."""
+    centre = ptracks.s[table.frame[rows], participants]
+    out = circular_difference(table.s_wrapped[rows], centre, ptracks.period)
+    return np.where(np.isfinite(out), out, 10.0)
+
+
+def assign_fragments(
+    capture: Capture,
+    table: SampleTable,
+    ptracks: ParticipantTracks,
+    options: LabelingOptions,
+    *,
+    n_candidates: int = 3,
+) -> FragmentAssignment:
+    """Give every fragment to the participant whose centre it follows best.
+
+    A fragment is kept by a participant when its mean distance to the centre is below
+    ``assign_mean_distance_m`` and its largest below ``assign_max_distance_m``.
+    """
+    n_frag = capture.n_fragments
+    n_p = ptracks.n_participants
+    empty = FragmentAssignment(
+        np.full(n_frag, -1, np.int64),
+        np.full(n_frag, np.inf),
+        np.full(n_frag, np.inf),
+        np.full(n_frag, -1, np.int64),
+        np.full(n_frag, np.inf),
+    )
+    if n_frag == 0 or n_p == 0:
+        return empty
+    offset = capture.fragment_offset
+    middle = (offset[:-1] + offset[1:] - 1) // 2
+    frame = table.frame[middle]
+    ref = np.abs(
+        circular_difference(table.s_wrapped[middle][:, None], ptracks.s[frame], ptracks.period)
+    )
+    ref = np.where(np.isfinite(ref), ref, np.inf)
+    k = min(n_candidates, n_p)
+    cand = np.argsort(ref, axis=1)[:, :k]  # (n_frag, k)
+    sample_frag = table.fragment
+    means = np.empty((n_frag, k))
+    maxes = np.empty((n_frag, k))
+    drift = np.empty((n_frag, k))
+    rows = np.arange(table.frame.size)
+    for j in range(k):
+        cost = sample_costs(
+            table, rows, cand[sample_frag, j], ptracks, options.assign_lateral_tolerance_m
+        )
+        means[:, j] = np.add.reduceat(cost, offset[:-1]) / np.diff(offset)
+        maxes[:, j] = np.maximum.reduceat(cost, offset[:-1])
+        drift[:, j] = np.abs(
+            _signed(table, offset[1:] - 1, cand[:, j], ptracks)
+            - _signed(table, offset[:-1], cand[:, j], ptracks)
+        )
+    ok = (
+        (means < options.assign_mean_distance_m)
+        & (maxes < options.assign_max_distance_m)
+        & (drift < options.assign_max_drift_m)
+    )
+    score = np.where(ok, means, np.inf)
+    order = np.argsort(score, axis=1)
+    idx = np.arange(n_frag)
+    best = order[:, 0]
+    participant = np.where(np.isfinite(score[idx, best]), cand[idx, best], -1)
+    if k > 1:
+        second = order[:, 1]
+        runner = cand[idx, second]
+        runner_cost = means[idx, second]
+    else:
+        runner = np.full(n_frag, -1, np.int64)
+        runner_cost = np.full(n_frag, np.inf)
+    return FragmentAssignment(
+        participant=participant.astype(np.int64),
+        mean_cost=means[idx, best],
+        max_cost=maxes[idx, best],
+        runner_up=runner.astype(np.int64),
+        runner_up_cost=runner_cost,
+    )
+
+
+def absorb_leftovers(
+    tracks: GroupTracks,
+    members: list[IntArray],
+    leftovers: list[IntArray],
+    flow: FlowField,
+    frame_rate: float,
+    n_frames: int,
+    *,
+    max_cost_m: float = 0.4,
+    max_overlap: float = 0.1,
+) -> tuple[list[IntArray], list[tuple[int, int, float, float]]]:
+    """Give chains left over (more chains than participants) to a participant.
+
+    A leftover chain goes to the participant who is not seen while it is and whose
+    centre, bridged or extrapolated along the crowd's flow, it follows best.
+
+    Returns
+    -------
+    members, merges
+        Updated track lists, and ``(leftover index, participant, cost, runner_up)`` of
+        each chain absorbed.
+    """
+    members = [m.copy() for m in members]
+    ptracks = build_participant_tracks(tracks, members, flow, frame_rate, n_frames)
+    period = tracks.period
+    merges: list[tuple[int, int, float, float]] = []
+    for k, groups in enumerate(leftovers):
+        frames_list = []
+        s_list = []
+        for g in groups.tolist():
+            frames_list.append(np.arange(tracks.start[g], tracks.stop[g]))
+            s_list.append(tracks.s[tracks.block(g)])
+        if not frames_list:
+            continue
+        frames = np.concatenate(frames_list)
+        s_c = np.mod(np.concatenate(s_list), period)
+        sub = slice(None, None, max(1, frames.size // 200))
+        frames, s_c = frames[sub], s_c[sub]
+        overlap = ptracks.measured[frames].mean(axis=0)
+        diff = np.abs(circular_difference(s_c[:, None], ptracks.s[frames], period))
+        cost = np.nanmean(np.where(np.isfinite(diff), diff, np.nan), axis=0)
+        cost = np.where((overlap <= max_overlap) & np.isfinite(cost), cost, np.inf)
+        order = np.argsort(cost)
+        best = int(order[0])
+        runner = float(cost[order[1]]) if cost.size > 1 else np.inf
+        if not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
+            continue
+        members[best] = np.concatenate((members[best], groups))
+        one = build_participant_tracks(tracks, [members[best]], flow, frame_rate, n_frames)
+        ptracks.s[:, best] = one.s[:, 0]
+        ptracks.d[:, best] = one.d[:, 0]
+        ptracks.measured[:, best] = one.measured[:, 0]
+        merges.append((k, best, float(cost[best]), runner))
+    return members, merges

@@ -1,0 +1,330 @@
+"""Group fragments by participant (paper section 3.2, "Grouping markers by participants").
+
+Two fragments are grouped when, while both are seen, their mean distance along the lane
+is below ``group_mean_distance_m`` and their largest distance below
+``group_max_distance_m`` (the paper's 0.13 m and 0.33 m). The project makes the rule
+safe: the two must also keep a nearly constant 3-D distance (a rigid body), never be
+farther apart than a body, never coincide (two points on one marker), and a group never
+holds more than ``max_markers`` fragments at one frame. Merges are taken in order of
+increasing cost (Kruskal) and every merge keeps its cost.
+
+Fragments are never compared all against all: samples are sorted by frame and position
+along the lane, and only samples of the same frame lying within ``group_max_distance_m``
+of each other are paired.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.data import Capture
+from crowdmocap.labeling._tables import IntArray, SampleTable
+from crowdmocap.labeling.options import LabelingOptions
+
+__all__ = ["FragmentPairs", "Grouping", "find_fragment_pairs", "group_fragments"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FragmentPairs:
+    """Statistics of fragment pairs seen close together along the lane.
+
+    Parameters
+    ----------
+    first, second
+        ``(n_pairs,)`` fragment indices, ``first < second``.
+    n_close
+        Sub-sampled frames on which both are seen within the window.
+    n_overlap
+        Sub-sampled frames on which both are seen.
+    mean_ds
+        Mean distance along the lane over the close frames, in metres.
+    mean_distance, std_distance
+        Mean and standard deviation of the 3-D distance over the close frames.
+    """
+
+    first: IntArray
+    second: IntArray
+    n_close: IntArray
+    n_overlap: IntArray
+    mean_ds: FloatArray
+    mean_distance: FloatArray
+    std_distance: FloatArray
+
+    @property
+    def n_pairs(self) -> int:
+        """Number of pairs."""
+        return int(self.first.size)
+
+
+@dataclass(frozen=True)
+class Grouping:
+    """Fragments grouped by participant.
+
+    Parameters
+    ----------
+    group
+        ``(n_fragments,)`` group of each fragment, -1 for fragments left out.
+    n_groups
+        Number of groups.
+    merges
+        ``(n_merges, 3)`` rows ``(fragment_a, fragment_b, cost)`` of every merge made.
+    refused
+        ``(n_refused, 3)`` rows of pairs that passed the paper's rules but whose merge
+        was refused (too many markers at once, or forbidden).
+    """
+
+    group: IntArray
+    n_groups: int
+    merges: FloatArray
+    refused: FloatArray
+
+
+def _stride(frame_rate: float, rate_hz: float) -> int:
+    return max(1, round(frame_rate / rate_hz))
+
+
+def _count_multiples(lo: IntArray, hi: IntArray, k: int) -> IntArray:
+    """Number of multiples of ``k`` in ``[lo, hi)`` (0 when empty)."""
+    n = (hi + k - 1) // k - (lo + k - 1) // k
+    return np.maximum(n, 0)
+
+
+def find_fragment_pairs(
+    capture: Capture,
+    table: SampleTable,
+    *,
+    eligible: NDArray[np.bool_],
+    options: LabelingOptions,
+) -> FragmentPairs:
+    """Find the pairs of eligible fragments seen close together along the lane.
+
+    Parameters
+    ----------
+    capture
+        The capture (lane frame).
+    table
+        Its sample table.
+    eligible
+        ``(n_fragments,)`` mask of fragments to compare.
+    options
+        Labeling options (window ``group_max_distance_m``, sub-sampling rate).
+
+    Returns
+    -------
+    FragmentPairs
+        One row per pair seen at least once within the window on the same frame.
+    """
+    stride = _stride(capture.frame_rate, options.group_sample_rate_hz)
+    window = options.group_max_distance_m
+    period = table.period
+    rows = np.flatnonzero(eligible[table.fragment] & (table.frame % stride == 0))
+    # Wrap: samples near s = 0 are repeated at s + period (marked as copies).
+    near = rows[table.s_wrapped[rows] < window]
+    all_rows = np.concatenate((rows, near))
+    s_key = np.concatenate((table.s_wrapped[rows], table.s_wrapped[near] + period))
+    copy = np.concatenate((np.zeros(rows.size, bool), np.ones(near.size, bool)))
+    frame = table.frame[all_rows]
+    order = np.lexsort((s_key, frame))
+    all_rows, s_key, copy, frame = all_rows[order], s_key[order], copy[order], frame[order]
+    firsts: list[IntArray] = []
+    seconds: list[IntArray] = []
+    ds_list: list[FloatArray] = []
+    k = 1
+    while k < all_rows.size:
+        same = (frame[k:] == frame[:-k]) & (s_key[k:] - s_key[:-k] <= window)
+        if not same.any():
+            break
+        same &= ~(copy[k:] & copy[:-k])
+        idx = np.flatnonzero(same)
+        firsts.append(all_rows[idx])
+        seconds.append(all_rows[idx + k])
+        ds_list.append(s_key[idx + k] - s_key[idx])
+        k += 1
+    n_frag = capture.n_fragments
+    if not firsts:
+        empty_i = np.zeros(0, np.int64)
+        empty_f = np.zeros(0)
+        return FragmentPairs(empty_i, empty_i, empty_i, empty_i, empty_f, empty_f, empty_f)
+    row_a = np.concatenate(firsts)
+    row_b = np.concatenate(seconds)
+    ds = np.concatenate(ds_list)
+    fa = table.fragment[row_a]
+    fb = table.fragment[row_b]
+    dist = np.linalg.norm(capture.samples[row_a] - capture.samples[row_b], axis=1)
+    # Pairs farther apart than a body never count as close.
+    keep = dist <= options.group_max_span_m
+    fa, fb, ds, dist = fa[keep], fb[keep], ds[keep], dist[keep]
+    lo = np.minimum(fa, fb)
+    hi = np.maximum(fa, fb)
+    key = lo * n_frag + hi
+    unique, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
+    first = (unique // n_frag).astype(np.int64)
+    second = (unique % n_frag).astype(np.int64)
+    mean_ds = np.bincount(inverse, ds) / count
+    mean_d = np.bincount(inverse, dist) / count
+    var_d = np.maximum(np.bincount(inverse, dist * dist) / count - mean_d**2, 0.0)
+    start = capture.fragment_start
+    stop = capture.fragment_stop
+    overlap = _count_multiples(
+        np.maximum(start[first], start[second]), np.minimum(stop[first], stop[second]), stride
+    )
+    return FragmentPairs(
+        first=first,
+        second=second,
+        n_close=count.astype(np.int64),
+        n_overlap=overlap.astype(np.int64),
+        mean_ds=mean_ds,
+        mean_distance=mean_d,
+        std_distance=np.sqrt(var_d),
+    )
+
+
+def _max_concurrency(starts: IntArray, stops: IntArray) -> int:
+    s = np.sort(starts)
+    e = np.sort(stops)
+    count = np.arange(1, s.size + 1) - np.searchsorted(e, s, side="right")
+    return int(count.max()) if count.size else 0
+
+
+def _all_overlaps_accepted(
+    ma: IntArray,
+    mb: IntArray,
+    start: IntArray,
+    stop: IntArray,
+    accepted: IntArray,
+    n_frag: int,
+    stride: int,
+) -> bool:
+    """True when every pair of members of two groups seen together passes the rules.
+
+    Complete linkage: a marker joins a group only if it stays close to *every* member
+    it is seen with, so a static reflection grouped with a walker standing in a jam
+    cannot chain that walker's later markers to itself.
+    """
+    lo = np.maximum(start[ma][:, None], start[mb][None, :])
+    hi = np.minimum(stop[ma][:, None], stop[mb][None, :])
+    seen = _count_multiples(lo, hi, stride) > 0
+    ia, ib = np.nonzero(seen)
+    if ia.size == 0:
+        return True
+    x, y = ma[ia], mb[ib]
+    keys = np.minimum(x, y) * n_frag + np.maximum(x, y)
+    pos = np.searchsorted(accepted, keys)
+    pos = np.minimum(pos, accepted.size - 1)
+    return bool(accepted.size and np.all(accepted[pos] == keys))
+
+
+def group_fragments(
+    capture: Capture,
+    table: SampleTable,
+    *,
+    eligible: NDArray[np.bool_],
+    options: LabelingOptions,
+    forbidden: frozenset[tuple[int, int]] = frozenset(),
+    pairs: FragmentPairs | None = None,
+) -> Grouping:
+    """Group eligible fragments by participant.
+
+    Parameters
+    ----------
+    capture
+        The capture (lane frame).
+    table
+        Its sample table.
+    eligible
+        ``(n_fragments,)`` mask of fragments to group (others get group -1).
+    options
+        Labeling options.
+    forbidden
+        Pairs of fragments ``(a, b)`` with ``a < b`` that must never share a group.
+    pairs
+        Pairs found beforehand by :func:`find_fragment_pairs` (pairs involving
+        fragments that are not eligible are ignored).
+
+    Returns
+    -------
+    Grouping
+        Every eligible fragment belongs to exactly one group (possibly alone).
+    """
+    if pairs is None:
+        pairs = find_fragment_pairs(capture, table, eligible=eligible, options=options)
+    ok = (
+        eligible[pairs.first]
+        & eligible[pairs.second]
+        & (pairs.n_close == pairs.n_overlap)
+        & (pairs.n_overlap > 0)
+        & (pairs.mean_ds < options.group_mean_distance_m)
+        & ((pairs.std_distance < options.group_rigid_std_m) | (pairs.n_overlap < 3))
+        & (pairs.mean_distance > 0.02)
+    )
+    idx = np.flatnonzero(ok)
+    cost = pairs.mean_ds[idx] + pairs.std_distance[idx] + 0.03 / np.sqrt(pairs.n_overlap[idx])
+    idx = idx[np.argsort(cost, kind="stable")]
+    cost = np.sort(cost, kind="stable")
+    n_frag = capture.n_fragments
+    stride = _stride(capture.frame_rate, options.group_sample_rate_hz)
+    accepted = np.sort(pairs.first[ok] * n_frag + pairs.second[ok])
+    parent = np.arange(n_frag)
+    members: dict[int, list[int]] = {}
+    start = capture.fragment_start
+    stop = capture.fragment_stop
+    forbid_of: dict[int, set[int]] = {}
+    for a, b in forbidden:
+        forbid_of.setdefault(a, set()).add(b)
+        forbid_of.setdefault(b, set()).add(a)
+
+    def root(i: int) -> int:
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        while parent[i] != r:
+            parent[i], i = r, parent[i]
+        return r
+
+    merges: list[tuple[float, float, float]] = []
+    refused: list[tuple[float, float, float]] = []
+    limit = options.max_markers
+    for row, c in zip(idx.tolist(), cost.tolist(), strict=True):
+        a = int(pairs.first[row])
+        b = int(pairs.second[row])
+        ra, rb = root(a), root(b)
+        if ra == rb:
+            continue
+        ma = members.get(ra, [ra])
+        mb = members.get(rb, [rb])
+        both = np.array(ma + mb)
+        if _max_concurrency(start[both], stop[both]) > limit:
+            refused.append((a, b, c))
+            continue
+        if not _all_overlaps_accepted(
+            np.array(ma), np.array(mb), start, stop, accepted, n_frag, stride
+        ):
+            refused.append((a, b, c))
+            continue
+        if forbid_of:
+            set_b = set(mb)
+            if any(forbid_of.get(m, set()) & set_b for m in ma):
+                refused.append((a, b, c))
+                continue
+        if len(ma) < len(mb):
+            ra, rb, ma, mb = rb, ra, mb, ma
+        parent[rb] = ra
+        members[ra] = ma + mb
+        members.pop(rb, None)
+        merges.append((a, b, c))
+    roots = np.array([root(i) for i in range(n_frag)], dtype=np.int64)
+    group = np.full(n_frag, -1, dtype=np.int64)
+    _, labels = np.unique(roots[eligible], return_inverse=True)
+    group[eligible] = labels
+    n_groups = int(labels.max() + 1) if labels.size else 0
+    return Grouping(
+        group=group,
+        n_groups=n_groups,
+        merges=np.array(merges, dtype=np.float64).reshape(-1, 3),
+        refused=np.array(refused, dtype=np.float64).reshape(-1, 3),
+    )

@@ -1,0 +1,263 @@
+"""Name each participant's markers H, L, R, N (paper section 3.2, "Labeling markers").
+
+H is the highest marker; L and R are told apart by their lateral offset relative to the
+walking direction (L on the left, whatever the direction and the lane shape); N is the
+right-shoulder marker closer to the body's midline, R the outer one. Each participant
+gets a small skeleton template (lateral offset and height of each role) estimated from
+its own data, and fragments take roles so that one role is never held by two fragments
+of a participant at once. Also here: splitting fragments whose samples jump from one
+marker to another.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
+from crowdmocap.labeling.assignment import ParticipantTracks
+from crowdmocap.labeling.options import LabelingOptions
+
+__all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
+
+#: Initial template (lateral offset to the left, height above the shoulders) per role
+#: H, L, R, N.
+INITIAL_TEMPLATE = np.array([[0.0, 0.2], [0.19, 0.0], [-0.2, 0.0], [-0.1, 0.02]])
+
+
+def find_jumps(capture: Capture, options: LabelingOptions) -> IntArray:
+    """Sample rows where a fragment's position jumps by more than ``jump_distance_m``.
+
+    At 120 Hz a walker's marker moves about 1 cm per frame; a larger step means the
+    point passed from one marker to another.
+    """
+    samples = capture.samples
+    if samples.shape[0] < 2:
+        return np.zeros(0, dtype=np.int64)
+    step = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+    limit = options.jump_distance_m * max(1.0, 120.0 / capture.frame_rate)
+    cut = np.flatnonzero(step > limit) + 1
+    starts = capture.fragment_offset[:-1]
+    return cut[~np.isin(cut, starts)].astype(np.int64)
+
+
+def split_jumps(capture: Capture, options: LabelingOptions) -> tuple[Capture, IntArray]:
+    """Split fragments where their samples jump (see :func:`find_jumps`).
+
+    Returns
+    -------
+    capture, parent
+        The split capture (same sample rows, same order) and the input fragment of each
+        new fragment.
+    """
+    cuts = find_jumps(capture, options)
+    if cuts.size == 0:
+        return capture, np.arange(capture.n_fragments, dtype=np.int64)
+    return capture.split_fragments(cuts)
+
+
+@dataclass(frozen=True)
+class Naming:
+    """Marker role of every fragment.
+
+    Parameters
+    ----------
+    marker
+        ``(n_fragments,)`` role index (0 H, 1 L, 2 R, 3 N), -1 when not named.
+    cost
+        Mean squared misfit to the participant's template for the role taken (m^2).
+    conflict
+        ``(n_fragments,)`` True for fragments that could take no free role.
+    misfit
+        ``(n_fragments,)`` True for fragments that fit no role of their participant's
+        body (farther than ``name_max_misfit_m`` from every role): ghosts.
+    template
+        ``(n_participants, 4, 3)`` lateral offset, relative height and forward offset
+        of each role.
+    direction
+        ``(n_participants,)`` +1 walking counter-clockwise (increasing s), -1 otherwise.
+    """
+
+    marker: IntArray
+    cost: FloatArray
+    conflict: np.ndarray
+    misfit: np.ndarray
+    template: FloatArray
+    direction: FloatArray
+
+
+def _smooth_columns(values: FloatArray, weight: FloatArray, half: int) -> FloatArray:
+    """Weighted moving average along axis 0 of ``(n_frames, n)`` arrays (window 2h+1)."""
+    num = np.cumsum(np.vstack((np.zeros((1, values.shape[1])), values * weight)), axis=0)
+    den = np.cumsum(np.vstack((np.zeros((1, values.shape[1])), weight)), axis=0)
+    n = values.shape[0]
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    total = den[hi] - den[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, (num[hi] - num[lo]) / np.maximum(total, 1e-12), np.nan)
+
+
+def _direction(ptracks: ParticipantTracks, frame_rate: float) -> FloatArray:
+    s = ptracks.s
+    step = max(1, round(0.5 * frame_rate))
+    ds = s[step:] - s[:-step]
+    with np.errstate(invalid="ignore"):
+        med = np.nanmedian(np.where(np.isfinite(ds), ds, np.nan), axis=0) if ds.size else None
+    if med is None:
+        return np.ones(s.shape[1])
+    med = np.nan_to_num(med, nan=1.0)
+    return np.where(med >= 0, 1.0, -1.0)
+
+
+def name_markers(
+    capture: Capture,
+    table: SampleTable,
+    participant: IntArray,
+    ptracks: ParticipantTracks,
+    options: LabelingOptions,
+    *,
+    n_iterations: int = 4,
+    n_roles: int = 4,
+) -> Naming:
+    """Name the markers of every participant.
+
+    Parameters
+    ----------
+    capture
+        The capture (lane frame).
+    table
+        Its sample table.
+    participant
+        ``(n_fragments,)`` participant of each fragment, -1 for none.
+    ptracks
+        Participant centre tracks.
+    options
+        Labeling options.
+    n_iterations
+        Rounds of (centre, roles, template) refinement.
+    n_roles
+        Number of marker roles (4: H, L, R, N).
+    """
+    n_frag = capture.n_fragments
+    n_p = ptracks.n_participants
+    n_frames = capture.n_frames
+    direction = _direction(ptracks, capture.frame_rate)
+    marker = np.full(n_frag, -1, dtype=np.int64)
+    cost_out = np.full(n_frag, np.inf)
+    conflict = np.zeros(n_frag, dtype=bool)
+    template = np.zeros((n_p, n_roles, 3))
+    template[:, :, :2] = INITIAL_TEMPLATE[:n_roles]
+    misfit = np.zeros(n_frag, dtype=bool)
+    assigned = np.flatnonzero(participant >= 0)
+    if assigned.size == 0 or n_p == 0:
+        return Naming(marker, cost_out, conflict, misfit, template, direction)
+    sample_frag = table.fragment
+    rows = np.flatnonzero(participant[sample_frag] >= 0)
+    frag_of_row = sample_frag[rows]
+    p_row = participant[frag_of_row]
+    frame_row = table.frame[rows]
+    sign = direction[p_row]
+    z_row = table.z[rows]
+    # Shoulder height of each participant: median height of its samples below the head.
+    z_med = np.zeros(n_p)
+    order = np.argsort(p_row, kind="stable")
+    bounds = np.searchsorted(p_row[order], np.arange(n_p + 1))
+    for p in range(n_p):
+        zs = z_row[order[bounds[p] : bounds[p + 1]]]
+        z_med[p] = np.median(zs) if zs.size else 0.0
+    role_row = np.full(rows.size, -1)
+    half = max(1, round(options.name_centre_window_s * capture.frame_rate))
+    # Forward offset from the participant's centre along the lane.
+    s_c = ptracks.s[frame_row, p_row]
+    fwd_raw = sign * circular_difference(table.s_wrapped[rows], s_c, table.period)
+    fwd_raw = np.where(np.isfinite(fwd_raw), fwd_raw, 0.0)
+    est_f = fwd_raw.copy()
+    d_row = table.d[rows]
+    z_row = table.z[rows]
+    # Initial centre across the lane: mean d of the markers seen, smoothed over time.
+    est = d_row.copy()
+    wgt = np.ones(rows.size)
+    z_base = z_med[p_row]
+    lengths = capture.fragment_length
+    starts = capture.fragment_start
+    stops = capture.fragment_stop
+    for iteration in range(n_iterations):
+        key = frame_row * n_p + p_row
+        num = np.bincount(key, est * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
+        den = np.bincount(key, wgt, minlength=n_frames * n_p).astype(np.float64)
+        den = den.reshape(n_frames, n_p)
+        centre = _smooth_columns(num / np.maximum(den, 1e-12), den, half)
+        c_row = np.nan_to_num(centre[frame_row, p_row])
+        lat = -sign * (d_row - c_row)
+        num_f = np.bincount(key, est_f * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
+        centre_f = _smooth_columns(num_f / np.maximum(den, 1e-12), den, half)
+        fwd = fwd_raw - np.nan_to_num(centre_f[frame_row, p_row])
+        zr = z_row - z_base
+        w = np.maximum(np.bincount(frag_of_row, minlength=n_frag).astype(np.float64), 1)
+        pf = np.maximum(participant, 0)
+        cost = np.zeros((n_frag, n_roles))
+        for dim, x in enumerate((lat, zr, fwd)):
+            m = np.bincount(frag_of_row, x, minlength=n_frag) / w
+            q = np.bincount(frag_of_row, x * x, minlength=n_frag) / w
+            tt = template[pf, :, dim]
+            cost += q[:, None] - 2 * tt * m[:, None] + tt**2
+        cost = np.maximum(cost, 0.0)
+        marker[:] = -1
+        conflict[:] = False
+        misfit[:] = False
+        limit = options.name_max_misfit_m**2
+        if iteration < n_iterations - 1:
+            # Refinement rounds: each fragment takes its best role.
+            best = np.argmin(cost, axis=1)
+            keep = np.zeros(n_frag, dtype=bool)
+            keep[assigned] = True
+            if iteration > 0:
+                keep &= cost[np.arange(n_frag), best] < limit
+            marker[keep] = best[keep]
+        else:
+            # Final round: one fragment per role at a time, longest (well fitting) first.
+            occupied = np.zeros((n_p, n_roles, n_frames), dtype=bool)
+            best_cost = cost[assigned].min(axis=1)
+            fits = best_cost < limit
+            priority = np.where(fits, lengths[assigned], -1)
+            for f in assigned[np.argsort(-priority, kind="stable")].tolist():
+                row = cost[f]
+                if row.min() >= limit:
+                    misfit[f] = True
+                    continue
+                p = int(participant[f])
+                a, b = int(starts[f]), int(stops[f])
+                for r in np.argsort(row).tolist():
+                    if not occupied[p, r, a:b].any():
+                        occupied[p, r, a:b] = True
+                        marker[f] = r
+                        cost_out[f] = row[r]
+                        break
+                else:
+                    conflict[f] = True
+        role_row = marker[frag_of_row]
+        good = role_row >= 0
+        # Template: median offsets of each role (enough samples only).
+        for p in range(n_p):
+            sel = order[bounds[p] : bounds[p + 1]]
+            sel = sel[good[sel]]
+            roles_here = role_row[sel]
+            for r in range(n_roles):
+                rr = sel[roles_here == r]
+                if rr.size >= 20:
+                    template[p, r, 0] = np.median(lat[rr])
+                    template[p, r, 1] = np.median(zr[rr])
+                    template[p, r, 2] = np.median(fwd[rr])
+        t_row = template[p_row, np.maximum(role_row, 0), 0]
+        est = np.where(good, d_row + sign * t_row, d_row)
+        est_f = np.where(good, fwd_raw - template[p_row, np.maximum(role_row, 0), 2], fwd_raw)
+        wgt = good.astype(np.float64) + 1e-3
+    return Naming(marker, cost_out, conflict, misfit, template, direction)
+
+
+def relative_s(table: SampleTable, rows: IntArray, centre: FloatArray) -> FloatArray:
+    """Offset along the lane of samples ``rows`` from ``centre`` (same shape)."""
+    return circular_difference(table.s_wrapped[rows], centre, table.period)

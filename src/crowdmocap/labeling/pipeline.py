@@ -1,0 +1,407 @@
+"""Automatic labeling of a raw capture: the stages composed (paper section 3.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import (
+    DEFAULT_MARKERS,
+    STATUS_GHOST,
+    STATUS_LABELED,
+    STATUS_UNASSIGNED,
+    Capture,
+    Decision,
+    Labeling,
+)
+from crowdmocap.errors import ConfigError, InvalidDataError
+from crowdmocap.geometry.lane import Lane
+from crowdmocap.labeling._tables import IntArray, SampleTable
+from crowdmocap.labeling.assignment import (
+    absorb_leftovers,
+    assign_fragments,
+    build_participant_tracks,
+)
+from crowdmocap.labeling.ghosts import (
+    implausible_fragments,
+    short_fragments,
+    static_fragments,
+    static_reflections,
+    still_in_moving_crowd,
+)
+from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
+from crowdmocap.labeling.linking import estimate_participant_count, link_groups
+from crowdmocap.labeling.naming import name_markers, split_jumps
+from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.overrides import Overrides
+from crowdmocap.labeling.tracks import build_flow_field, build_group_tracks
+
+__all__ = ["label_capture", "participant_ids"]
+
+
+def participant_ids(n: int) -> tuple[str, ...]:
+    """``P01``, ``P02``... (``P001``... from 100 participants)."""
+    width = 3 if n >= 100 else 2
+    return tuple(f"P{k + 1:0{width}d}" for k in range(n))
+
+
+def _longest(fragments: IntArray, lengths: IntArray) -> int:
+    return int(fragments[np.argmax(lengths[fragments])]) if fragments.size else -1
+
+
+def label_capture(
+    capture: Capture,
+    lane: Lane,
+    *,
+    markers: tuple[str, ...] = DEFAULT_MARKERS,
+    n_participants: int | None = None,
+    options: LabelingOptions | None = None,
+    overrides: Overrides | None = None,
+) -> Labeling:
+    """Label a raw capture: ghosts, groups, links, participants and marker names.
+
+    Parameters
+    ----------
+    capture
+        Raw capture in the lane frame (metres, z up, floor at z = 0, origin at the
+        lane centre).
+    lane
+        The lane the participants walk along.
+    markers
+        Marker names in role order H (head), L (left), R (right, outer), N (right,
+        inner).
+    n_participants
+        Exact number of participants, or None to estimate it (reported in ``info``).
+    options
+        Labeling options (default :class:`LabelingOptions`).
+    overrides
+        User decisions to enforce (see :mod:`crowdmocap.labeling.overrides`).
+
+    Returns
+    -------
+    Labeling
+        One decision per fragment of the (possibly split) capture, the decisions worth a
+        review, and facts in ``info`` (participant count and how it was found...).
+    """
+    options = options or LabelingOptions()
+    overrides = overrides or Overrides()
+    if len(markers) != 4 or len(set(markers)) != 4:
+        raise InvalidDataError(
+            f"Expected four distinct marker names (H, L, R, N roles), but got {markers}."
+        )
+    if n_participants is not None and n_participants < 1:
+        raise InvalidDataError(f"Expected n_participants >= 1, but got {n_participants}.")
+    cap, parent = split_jumps(capture, options)
+    rate = cap.frame_rate
+    table = SampleTable.build(cap, lane)
+    n_frag = cap.n_fragments
+    lengths = cap.fragment_length
+
+    # Overrides, resolved on the split capture.
+    drop = np.zeros(n_frag, dtype=bool)
+    for ref in overrides.drop:
+        drop[ref.resolve(cap, "[[drop]]")] = True
+    forced = [(a.resolve(cap, "[[link]]"), b.resolve(cap, "[[link]]")) for a, b in overrides.link]
+    forbid = [
+        (a.resolve(cap, "[[forbid]]"), b.resolve(cap, "[[forbid]]")) for a, b in overrides.forbid
+    ]
+    forbidden_frag = frozenset((min(a, b), max(a, b)) for a, b in forbid)
+
+    # Ghosts that no participant could carry.
+    if options.ghost_rule == "duration":
+        ghost_pre = short_fragments(cap, options.ghost_min_duration_s)
+    else:
+        ghost_pre = implausible_fragments(cap, table, options)
+    eligible = ~ghost_pre & ~drop
+
+    # Grouping and group tracks.
+    pairs = find_fragment_pairs(cap, table, eligible=eligible, options=options)
+    if options.ghost_rule == "comotion":
+        # Long static markers in a crowd that moves on are reflections.
+        still = static_fragments(cap, options)
+        moving_rows = np.flatnonzero((eligible & ~still)[table.fragment])
+        pre_flow = build_flow_field(table, moving_rows, rate, cap.n_frames)
+        lone_static = still_in_moving_crowd(cap, table, still & eligible, pre_flow, options)
+        eligible &= ~lone_static
+    else:
+        lone_static = np.zeros(n_frag, dtype=bool)
+    grouping = group_fragments(
+        cap, table, eligible=eligible, options=options, forbidden=forbidden_frag, pairs=pairs
+    )
+    group = grouping.group
+    tracks = build_group_tracks(cap, table, group, grouping.n_groups)
+    multi = np.flatnonzero(
+        np.maximum.reduceat(tracks.count, tracks.offset[:-1]) >= 2
+        if tracks.n_groups
+        else np.zeros(0, bool)
+    )
+    is_multi = np.zeros(tracks.n_groups, dtype=bool)
+    is_multi[multi] = True
+    flow_rows = np.flatnonzero(
+        (group[table.fragment] >= 0) & is_multi[np.maximum(group[table.fragment], 0)]
+    )
+    flow = build_flow_field(table, flow_rows, rate, cap.n_frames)
+    static = (
+        static_reflections(tracks, flow, rate, options)
+        if options.ghost_rule == "comotion"
+        else np.zeros(tracks.n_groups, bool)
+    )
+    duration = (tracks.stop - tracks.start) / rate
+    # Tracks: groups long enough, and either several markers at once or long-lived.
+    keep = np.flatnonzero(
+        (duration >= options.track_min_duration_s)
+        & ~static
+        & (is_multi | (duration >= options.static_min_duration_s / 2))
+    )
+
+    # Forced/forbidden fragment pairs become track pairs where both are tracked.
+    def track_pairs(pairs: list[tuple[int, int]]) -> tuple[tuple[int, int], ...]:
+        out = []
+        for a, b in pairs:
+            ga, gb = int(group[a]), int(group[b])
+            if ga >= 0 and gb >= 0 and ga != gb:
+                out.append((ga, gb))
+        return tuple(out)
+
+    # Linking: a global assignment; with a known count, relax until it is reached.
+    linking = link_groups(
+        tracks,
+        keep,
+        flow,
+        rate,
+        options,
+        forced=track_pairs(forced),
+        forbidden=track_pairs(forbid),
+    )
+    count_info: dict[str, object]
+    if n_participants is None:
+        n_est, count_info = estimate_participant_count(
+            tracks, linking.chain, linking.n_chains, cap.n_frames
+        )
+        target = max(n_est, 1)
+        count_info = {"estimated": True, "n_participants": target, **count_info}
+    else:
+        target = n_participants
+        count_info = {"estimated": False, "n_participants": target, "method": "given"}
+    for scale in options.link_relax_scales:
+        if linking.n_chains <= target:
+            break
+        linking = link_groups(
+            tracks,
+            keep,
+            flow,
+            rate,
+            options,
+            no_link_cost=options.link_no_link_cost_m * scale,
+            gate_scale=scale,
+            forced=track_pairs(forced),
+            forbidden=track_pairs(forbid),
+        )
+    chain = linking.chain
+    # The participants: the chains holding the most samples.
+    chain_samples = np.bincount(
+        chain[keep], weights=tracks.n_samples[keep], minlength=max(linking.n_chains, 1)
+    )
+    chosen = np.argsort(-chain_samples, kind="stable")[: min(target, linking.n_chains)]
+    members = [np.flatnonzero(chain == c) for c in chosen.tolist()]
+    rest = np.setdiff1d(np.arange(linking.n_chains), chosen)
+    rest = rest[np.argsort(-chain_samples[rest], kind="stable")]
+    leftovers = [np.flatnonzero(chain == c) for c in rest.tolist()]
+    members, absorbed = absorb_leftovers(tracks, members, leftovers, flow, rate, cap.n_frames)
+    ptracks = build_participant_tracks(tracks, members, flow, rate, cap.n_frames)
+    # Participant order: along the lane on the frame where most are measured.
+    n_found = len(members)
+    if n_found:
+        best_frame = int(np.argmax(np.isfinite(ptracks.s).sum(axis=1)))
+        s_ref = np.mod(np.nan_to_num(ptracks.s[best_frame], nan=np.inf), lane.length)
+        order = np.argsort(s_ref, kind="stable")
+    else:
+        order = np.zeros(0, dtype=np.int64)
+    ptracks = type(ptracks)(
+        ptracks.s[:, order], ptracks.d[:, order], ptracks.measured[:, order], ptracks.period
+    )
+    members = [members[k] for k in order.tolist()]
+    n_out = target if n_participants is not None else n_found
+    names = participant_ids(max(n_out, n_found))
+
+    # Assignment of every fragment (short ones included) to a participant.
+    assignment = assign_fragments(cap, table, ptracks, options)
+    participant = np.where(eligible, assignment.participant, -1)
+    participant[static[np.maximum(group, 0)] & (group >= 0)] = -1
+    # Forced links / forbidden pairs on the final participants.
+    for a, b in forced:
+        pa, pb = participant[a], participant[b]
+        if pa < 0 and pb >= 0:
+            participant[a] = pb
+        elif pb < 0 and pa >= 0:
+            participant[b] = pa
+    for a, b in forbid:
+        if participant[a] >= 0 and participant[a] == participant[b]:
+            worse = a if assignment.mean_cost[a] > assignment.mean_cost[b] else b
+            participant[worse] = -1
+
+    naming = name_markers(cap, table, participant, ptracks, options)
+    marker = naming.marker.copy()
+    conflict = naming.conflict.copy()
+
+    # Forced assignments.
+    name_index = {n: k for k, n in enumerate(names)}
+    for item in overrides.assign:
+        f = item.fragment.resolve(cap, "[[assign]]")
+        if item.participant not in name_index:
+            raise ConfigError(
+                f"Expected [[assign]] participant to be one of {names[0]}..{names[-1]}, "
+                f"but got {item.participant!r}"
+                if names
+                else "No participant was found",
+                hint="use a participant id of this trial's outputs",
+            )
+        p = name_index[item.participant]
+        r = markers.index(item.marker) if item.marker is not None else marker[f]
+        if r < 0:
+            r = 0
+        clash = np.flatnonzero(
+            (participant == p)
+            & (marker == r)
+            & (cap.fragment_start < cap.fragment_stop[f])
+            & (cap.fragment_stop > cap.fragment_start[f])
+        )
+        clash = clash[clash != f]
+        participant[clash] = -1
+        marker[clash] = -1
+        conflict[clash] = True
+        participant[f] = p
+        marker[f] = r
+        conflict[f] = False
+        eligible[f] = True
+        drop[f] = False
+
+    labeled = (participant >= 0) & (marker >= 0)
+    status = np.full(n_frag, STATUS_GHOST, dtype=np.int8)
+    status[labeled] = STATUS_LABELED
+    status[conflict & ~labeled] = STATUS_UNASSIGNED
+
+    # Decisions worth a review.
+    decisions: list[Decision] = []
+    frag_of_group = [np.zeros(0, np.int64)] * tracks.n_groups
+    if tracks.n_groups:
+        order_g = np.argsort(group, kind="stable")
+        gs = group[order_g]
+        bounds = np.searchsorted(gs, np.arange(tracks.n_groups + 1))
+        frag_of_group = [order_g[bounds[g] : bounds[g + 1]] for g in range(tracks.n_groups)]
+    pname = {k: names[k] for k in range(len(names))}
+    for before, after, cost, runner in linking.links.tolist():
+        if np.isfinite(runner) and runner - cost < 0.15:
+            fa = _longest(frag_of_group[int(before)], lengths)
+            fb = _longest(frag_of_group[int(after)], lengths)
+            p = participant[fa] if fa >= 0 else -1
+            decisions.append(
+                Decision(
+                    "link",
+                    (fa, fb),
+                    float(cost),
+                    float(runner),
+                    pname.get(int(p)),
+                    "ambiguous link across a gap: the runner-up link is almost as good",
+                )
+            )
+    for a, b, cost in grouping.refused.tolist():
+        decisions.append(
+            Decision(
+                "group",
+                (int(a), int(b)),
+                float(cost),
+                None,
+                None,
+                "fragments close enough to group were kept apart (too many markers at once "
+                "or forbidden)",
+            )
+        )
+    for f in np.flatnonzero(status == STATUS_UNASSIGNED).tolist():
+        decisions.append(
+            Decision(
+                "unassigned",
+                (f,),
+                float(assignment.mean_cost[f]),
+                float(assignment.runner_up_cost[f]),
+                pname.get(int(assignment.participant[f])),
+                "moves with a participant but no marker role was free",
+            )
+        )
+    close = labeled & (assignment.runner_up_cost - assignment.mean_cost < 0.05)
+    for f in np.flatnonzero(close).tolist():
+        decisions.append(
+            Decision(
+                "assign",
+                (f,),
+                float(assignment.mean_cost[f]),
+                float(assignment.runner_up_cost[f]),
+                pname.get(int(participant[f])),
+                "fragment almost as close to another participant",
+            )
+        )
+    for f in np.flatnonzero(lone_static).tolist():
+        decisions.append(
+            Decision(
+                "ghost",
+                (f,),
+                float(lengths[f] / rate),
+                None,
+                None,
+                "long-lived static marker while the crowd around it moves on: a reflection",
+            )
+        )
+    for g in np.flatnonzero(static).tolist():
+        decisions.append(
+            Decision(
+                "ghost",
+                tuple(int(f) for f in frag_of_group[g]),
+                float(duration[g]),
+                None,
+                None,
+                "long-lived static lone marker in a moving crowd: a reflection",
+            )
+        )
+    if n_participants is None:
+        decisions.append(
+            Decision("count", (), float(n_found), None, None, f"{n_found} participants estimated")
+        )
+    if n_participants is not None and n_found < n_participants:
+        decisions.append(
+            Decision(
+                "count",
+                (),
+                float(n_found),
+                float(n_participants),
+                None,
+                f"only {n_found} of {n_participants} participants found",
+            )
+        )
+    info: dict[str, object] = {
+        "participants": count_info,
+        "n_participants_found": n_found,
+        "n_fragments_input": capture.n_fragments,
+        "n_fragments": n_frag,
+        "n_split": int(n_frag - capture.n_fragments),
+        "n_groups": int(tracks.n_groups),
+        "n_tracks": int(keep.size),
+        "n_chains": int(linking.n_chains),
+        "n_links": int(linking.links.shape[0]),
+        "n_chains_absorbed": len(absorbed),
+        "n_static_reflections": int(static.sum() + lone_static.sum()),
+        "ghost_rule": options.ghost_rule,
+        "labeled_share": float(
+            lengths[status == STATUS_LABELED].sum() / max(1, int(lengths.sum()))
+        ),
+        "fragment_parent": parent,
+        "direction": naming.direction.tolist(),
+    }
+    return Labeling(
+        capture=cap,
+        participants=names[: max(n_out, n_found)],
+        markers=tuple(markers),
+        participant=participant,
+        marker=marker,
+        status=status,
+        decisions=tuple(decisions),
+        info=info,
+    )

@@ -1,0 +1,475 @@
+"""Position estimation: one continuous position per participant per frame.
+
+``method="paper"`` is section 3.3 as published with section 4.1's parameters: the
+paper's skeleton, the lane orientation of every measurement, the local polynomial
+least squares with the adaptive window (:mod:`.paper_fit`), and the neighbours of
+eq. 6-8 for gaps over ``long_gap_s``.
+
+``method="default"`` is the project's method, better where the paper is weak:
+
+1. skeleton from pairs of markers in the orientation frame (works when the four
+   markers are never seen together);
+2. at every frame with at least one marker, the best combination of the
+   marker-implied centres, with weights measured on the trial (1 marker suffices;
+   4 markers give exactly their mean);
+3. gaps bridged in lane coordinates: cubic Hermite in ``s`` with boundary velocities,
+   ``d`` and ``z`` between boundary levels with the sway relaxing;
+4. long gaps and the trial ends bridged by lane interpolation or by the neighbours,
+   whichever measured better on artificial gaps of the same trial
+   (:mod:`.calibration`); the ends never leave the lane (lane speed held, bounded).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.data import (
+    SOURCE_ABSENT,
+    SOURCE_EXTRAPOLATED,
+    SOURCE_FIT,
+    SOURCE_INTERPOLATED,
+    SOURCE_MARKERS,
+    SOURCE_NEIGHBOURS,
+    SOURCES,
+    MarkerSet,
+    Trajectories,
+    find_runs,
+)
+from crowdmocap.errors import ConfigError
+from crowdmocap.geometry.lane import Lane
+from crowdmocap.reconstruction.calibration import Calibration, calibrate
+from crowdmocap.reconstruction.lane_fill import (
+    extend_ends,
+    fill_lane,
+    fill_neighbours,
+    fill_transfer,
+    find_gaps,
+    gap_frames,
+    unwrap_along_lane,
+)
+from crowdmocap.reconstruction.marker_centres import combine_centres, subset_weights
+from crowdmocap.reconstruction.options import EstimationOptions
+from crowdmocap.reconstruction.orientation import (
+    estimate_orientation,
+    rotate_z,
+    rough_centre,
+    walking_sign,
+)
+from crowdmocap.reconstruction.paper_fit import fit_paper
+from crowdmocap.reconstruction.skeleton import Skeleton, _skeleton_pairs, _skeleton_paper
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "METHODS",
+    "EstimationReport",
+    "ParticipantReport",
+    "estimate_trajectories",
+    "estimate_trajectories_with_report",
+]
+
+METHODS: tuple[str, ...] = ("default", "paper")
+#: Default method: gaps at least this long are candidates for the neighbours.
+NEIGHBOUR_MIN_GAP_S = 1.0
+#: Default method: shorter trial ends simply hold the lane speed.
+MIN_END_S = 0.3
+
+
+@dataclass(frozen=True)
+class ParticipantReport:
+    """How one participant was estimated.
+
+    Parameters
+    ----------
+    participant
+        Participant id.
+    skeleton
+        Skeleton source (see :class:`Skeleton`).
+    frames_by_source
+        Frames per ``source`` name.
+    longest_gap_s
+        Longest run without any marker (trial ends included), seconds.
+    n_gaps
+        Runs without any marker (trial ends included).
+    marker_share
+        Share of marker samples measured.
+    """
+
+    participant: str
+    skeleton: str
+    frames_by_source: dict[str, int]
+    longest_gap_s: float
+    n_gaps: int
+    marker_share: float
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {
+            "participant": self.participant,
+            "skeleton": self.skeleton,
+            "frames_by_source": dict(self.frames_by_source),
+            "longest_gap_s": round(self.longest_gap_s, 4),
+            "n_gaps": self.n_gaps,
+            "marker_share": round(self.marker_share, 4),
+        }
+
+
+@dataclass(frozen=True)
+class EstimationReport:
+    """How the trajectories were estimated, for ``summary.json``.
+
+    Parameters
+    ----------
+    method
+        ``"default"`` or ``"paper"``.
+    orientation
+        ``"lane"`` or ``"velocity"``.
+    skeleton
+        The skeletons used.
+    participants
+        One report per participant.
+    calibration
+        The self-calibration of the default method (None for the paper's, or when
+        fewer than two participants).
+    """
+
+    method: str
+    orientation: str
+    skeleton: Skeleton
+    participants: tuple[ParticipantReport, ...]
+    calibration: Calibration | None = None
+
+    @property
+    def used_mean_skeleton(self) -> tuple[str, ...]:
+        """Participants that used the mean skeleton of the others."""
+        return tuple(r.participant for r in self.participants if r.skeleton in ("mean", "none"))
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {
+            "method": self.method,
+            "orientation": self.orientation,
+            "skeleton_frame": self.skeleton.frame,
+            "used_mean_skeleton": list(self.used_mean_skeleton),
+            "participants": [r.to_dict() for r in self.participants],
+            "calibration": None if self.calibration is None else self.calibration.to_dict(),
+        }
+
+
+def estimate_trajectories(
+    marker_set: MarkerSet,
+    lane: Lane,
+    *,
+    options: EstimationOptions | None = None,
+    method: str = "default",
+) -> Trajectories:
+    """Estimate every participant's position at every frame.
+
+    Parameters
+    ----------
+    marker_set
+        Markers in the lane frame (metres, z up, z = 0 on the floor), NaN where not
+        measured, markers ``H, L, R, N``.
+    lane
+        The lane the participants walk along.
+    options
+        Parameters (the paper's by default).
+    method
+        ``"default"`` (the project's) or ``"paper"`` (section 3.3 as published).
+
+    Returns
+    -------
+    Trajectories
+        Positions of the mean of the four markers, with ``source`` and ``n_markers``
+        per participant-frame; every frame is estimated for every participant with
+        data, participants without any data are ``absent`` (NaN).
+    """
+    return estimate_trajectories_with_report(marker_set, lane, options=options, method=method)[0]
+
+
+def estimate_trajectories_with_report(
+    marker_set: MarkerSet,
+    lane: Lane,
+    *,
+    options: EstimationOptions | None = None,
+    method: str = "default",
+) -> tuple[Trajectories, EstimationReport]:
+    """As :func:`estimate_trajectories`, also returning how each participant was estimated."""
+    if method not in METHODS:
+        raise ConfigError(
+            f"Expected method in {METHODS}, but got {method!r}.",
+            hint="use 'default' (the project's best) or 'paper' (as published)",
+        )
+    options = options or EstimationOptions()
+    positions = marker_set.positions
+    visible = marker_set.visible
+    n_markers = visible.sum(axis=2)
+    has = n_markers > 0
+    rough = rough_centre(positions)
+    sign = walking_sign(lane, rough)
+    alpha = estimate_orientation(
+        lane,
+        rough,
+        sign=sign,
+        mode=options.orientation,
+        frame_rate=marker_set.frame_rate,
+        stop_speed=options.stop_speed,
+    )
+    if method == "paper":
+        out, source, skeleton, cal = _estimate_paper(marker_set, lane, options, alpha, sign)
+    else:
+        out, source, skeleton, cal = _estimate_default(marker_set, lane, options, alpha)
+    source[~has.any(axis=0)[None, :].repeat(has.shape[0], 0)] = SOURCE_ABSENT
+    out[source == SOURCE_ABSENT] = np.nan
+    trajectories = Trajectories(
+        marker_set.frame_rate,
+        marker_set.participants,
+        out,
+        source.astype(np.int8),
+        n_markers.astype(np.int8),
+    )
+    report = EstimationReport(
+        method,
+        options.orientation,
+        skeleton,
+        _participant_reports(marker_set, skeleton, source, has),
+        cal,
+    )
+    return trajectories, report
+
+
+def _participant_reports(
+    marker_set: MarkerSet, skeleton: Skeleton, source: NDArray[np.int8], has: NDArray[np.bool_]
+) -> tuple[ParticipantReport, ...]:
+    reports = []
+    visible = marker_set.visible
+    for p, name in enumerate(marker_set.participants):
+        starts, stops = find_runs(~has[:, p])
+        longest = float((stops - starts).max()) / marker_set.frame_rate if starts.size else 0.0
+        counts = np.bincount(source[:, p], minlength=len(SOURCES))
+        reports.append(
+            ParticipantReport(
+                name,
+                skeleton.source[p],
+                {SOURCES[k]: int(counts[k]) for k in range(len(SOURCES))},
+                longest,
+                int(starts.size),
+                float(visible[:, p].mean()) if visible.size else 0.0,
+            )
+        )
+    return tuple(reports)
+
+
+def _lane_series(
+    lane: Lane, centre: FloatArray, has: NDArray[np.bool_], frame_rate: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    s_raw, d = lane.to_lane(centre[..., :2])
+    s: FloatArray = np.full(np.shape(s_raw), np.nan)
+    for p in range(s.shape[1]):
+        s[:, p] = unwrap_along_lane(
+            s_raw[:, p], has[:, p], length=lane.length, frame_rate=frame_rate
+        )
+    return s, np.where(has, d, np.nan), np.where(has, centre[..., 2], np.nan)
+
+
+def _estimate_default(
+    marker_set: MarkerSet, lane: Lane, options: EstimationOptions, alpha: FloatArray
+) -> tuple[FloatArray, NDArray[np.int8], Skeleton, Calibration | None]:
+    positions = marker_set.positions
+    visible = marker_set.visible
+    fr = marker_set.frame_rate
+    n, n_part = visible.shape[:2]
+    if (options.skeleton or "pairs") == "pairs":
+        skeleton = _skeleton_pairs(positions, alpha, marker_set.markers)
+    else:
+        skeleton = _skeleton_paper(positions, marker_set.markers)
+    centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
+    horizontal, vertical = subset_weights(centres, visible)
+    centre = combine_centres(centres, visible, horizontal, vertical)
+    has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
+    s, d, z = _lane_series(lane, centre, has, fr)
+    vw = max(2, round(options.velocity_window_s * fr))
+    lw = max(1, round(options.level_window_s * fr))
+    ew = max(2, round(options.end_window_s * fr))
+    relax = options.relax_s * fr
+    vmax = options.max_speed / fr
+    amax = options.max_acceleration / fr**2
+    s1, d1, z1 = s.copy(), d.copy(), z.copy()
+    source = np.full((n, n_part), SOURCE_MARKERS, dtype=np.int8)
+    gaps = []
+    for p in range(n_part):
+        a, b = find_gaps(has[:, p])
+        gaps.append((a, b))
+        frames, sf, df, zf = fill_lane(
+            s[:, p], d[:, p], z[:, p], has[:, p], a, b,
+            velocity_width=vw, level_width=lw, relax=relax, vmax=vmax, amax=amax,
+        )  # fmt: skip
+        s1[frames, p], d1[frames, p], z1[frames, p] = sf, df, zf
+        _, which = gap_frames(a, b)
+        long = (b - a - 1) > options.short_gap_s * fr
+        source[frames, p] = np.where(long[which], SOURCE_INTERPOLATED, SOURCE_FIT)
+        frames, sf, df, zf = extend_ends(
+            s[:, p], d[:, p], z[:, p], has[:, p],
+            velocity_width=ew, level_width=lw, relax=relax, vmax=vmax,
+        )  # fmt: skip
+        s1[frames, p], d1[frames, p], z1[frames, p] = sf, df, zf
+        source[frames, p] = SOURCE_EXTRAPOLATED
+    cal = None
+    gap_lengths, end_lengths = _lengths_to_bridge(has, gaps, fr)
+    if options.calibrate and n_part >= 2 and (gap_lengths or end_lengths):
+        cal = calibrate(
+            s, d, z, has, has, s1,
+            frame_rate=fr, length=lane.length, velocity_width=vw, level_width=lw,
+            end_width=ew, relax=relax, vmax=vmax, amax=amax,
+            gap_lengths_s=gap_lengths, end_lengths_s=end_lengths,
+        )  # fmt: skip
+        s1 = _second_pass(s, s1, has, gaps, source, cal, fr, lane.length, (vw, ew, vmax, amax))
+    xy = lane.from_lane(s1, d1)
+    out = np.concatenate((xy, z1[..., None]), axis=-1)
+    out[has] = centre[has]
+    return out, source, skeleton, cal
+
+
+def _lengths_to_bridge(
+    has: NDArray[np.bool_],
+    gaps: list[tuple[NDArray[np.int64], NDArray[np.int64]]],
+    fr: float,
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Durations (s) of the gaps and trial ends that may use the neighbours."""
+    gap_lengths: list[float] = []
+    end_lengths: list[float] = []
+    n = has.shape[0]
+    for p, (a, b) in enumerate(gaps):
+        duration = (b - a - 1) / fr
+        gap_lengths.extend(duration[duration >= NEIGHBOUR_MIN_GAP_S].tolist())
+        idx = np.flatnonzero(has[:, p])
+        if idx.size:
+            for frames in (idx[0], n - 1 - idx[-1]):
+                if frames / fr >= MIN_END_S:
+                    end_lengths.append(frames / fr)
+    return tuple(gap_lengths), tuple(end_lengths)
+
+
+def _second_pass(
+    s: FloatArray,
+    s1: FloatArray,
+    has: NDArray[np.bool_],
+    gaps: list[tuple[NDArray[np.int64], NDArray[np.int64]]],
+    source: NDArray[np.int8],
+    cal: Calibration,
+    fr: float,
+    length: float,
+    widths: tuple[int, int, float, float],
+) -> FloatArray:
+    """Replace long gaps and trial ends by the neighbours where calibration says so."""
+    n, n_part = s.shape
+    s2 = s1.copy()
+    for p in range(n_part):
+        a, b = gaps[p]
+        duration = (b - a - 1) / fr
+        choice = np.array([cal.choose(g) for g in duration])
+        use = (duration >= NEIGHBOUR_MIN_GAP_S) & (choice != "lane")
+        if use.any():
+            au, bu = a[use], b[use]
+            frames, sf, ok = fill_neighbours(s1, p, s[:, p], au, bu, length=length)
+            _, st, ok_t = fill_transfer(
+                s1, p, s[:, p], has[:, p], au, bu,
+                length=length, velocity_width=widths[0], vmax=widths[2], amax=widths[3],
+            )  # fmt: skip
+            _, which = gap_frames(au, bu)
+            picked = choice[use][which]
+            sf = np.where(picked == "blend", 0.5 * (sf + s1[frames, p]), sf)
+            sf = np.where(picked == "transfer", st, sf)
+            ok = np.where(picked == "transfer", ok_t, ok)
+            s2[frames[ok], p] = sf[ok]
+            source[frames[ok], p] = SOURCE_NEIGHBOURS
+        idx = np.flatnonzero(has[:, p])
+        if idx.size == 0:
+            continue
+        for lo, hi, sides in ((-1, idx[0], "after"), (idx[-1], n, "before")):
+            if (hi - lo - 1) / fr < MIN_END_S:
+                continue
+            end_choice = cal.choose((hi - lo - 1) / fr, end=True)
+            if end_choice == "lane":
+                continue
+            ends = np.array([lo]), np.array([hi])
+            if end_choice == "transfer":
+                frames, sf, ok = fill_transfer(
+                    s1, p, s[:, p], has[:, p], *ends,
+                    length=length, velocity_width=widths[1], vmax=widths[2], sides=sides,
+                )  # fmt: skip
+            else:
+                frames, sf, ok = fill_neighbours(s1, p, s[:, p], *ends, length=length, sides=sides)
+            s2[frames[ok], p] = sf[ok]
+    return s2
+
+
+def _estimate_paper(
+    marker_set: MarkerSet,
+    lane: Lane,
+    options: EstimationOptions,
+    alpha: FloatArray,
+    sign: FloatArray,
+) -> tuple[FloatArray, NDArray[np.int8], Skeleton, Calibration | None]:
+    positions = marker_set.positions
+    visible = marker_set.visible
+    fr = marker_set.frame_rate
+    n, n_part, n_mark, _ = positions.shape
+    if (options.skeleton or "paper") == "paper":
+        skeleton = _skeleton_paper(positions, marker_set.markers)
+    else:
+        skeleton = _skeleton_pairs(positions, alpha, marker_set.markers)
+    if options.orientation == "lane":
+        # One orientation per measurement: the lane direction at the marker.
+        alpha_m = estimate_orientation(
+            lane, positions.reshape(n, n_part * n_mark, 3), sign=np.repeat(sign, n_mark)
+        ).reshape(n, n_part, n_mark)
+    else:
+        alpha_m = np.repeat(alpha[..., None], n_mark, axis=2)
+    centres = positions - rotate_z(alpha_m, skeleton.offsets[None])
+    has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
+    source = np.full((n, n_part), SOURCE_MARKERS, dtype=np.int8)
+    long_gaps = []
+    for p in range(n_part):
+        a, b = find_gaps(has[:, p])
+        frames, which = gap_frames(a, b)
+        long = (b - a - 1) > options.long_gap_s * fr
+        source[frames, p] = np.where(long[which], SOURCE_NEIGHBOURS, SOURCE_FIT)
+        long_gaps.append((a[long], b[long]))
+        idx = np.flatnonzero(has[:, p])
+        if idx.size:
+            source[: idx[0], p] = SOURCE_EXTRAPOLATED
+            source[idx[-1] + 1 :, p] = SOURCE_EXTRAPOLATED
+    fitted = np.full((n, n_part, 3), np.nan)
+    for p in range(n_part):
+        fitted[:, p], _ = fit_paper(
+            centres[:, p], visible[:, p], frame_rate=fr, t0_s=options.t0_s,
+            n_coefficients=options.n_coefficients,
+            min_samples_factor=options.min_samples_factor, max_window_s=options.max_window_s,
+            mask=source[:, p] != SOURCE_NEIGHBOURS,
+        )  # fmt: skip
+    usable = np.isfinite(fitted[..., 0]) & (source != SOURCE_NEIGHBOURS)
+    s, d, z = _lane_series(lane, fitted, usable, fr)
+    frames_all = np.arange(n)
+    s1 = s.copy()
+    for p in range(n_part):
+        ok = usable[:, p]
+        if ok.any():
+            s1[:, p] = np.interp(frames_all, frames_all[ok], s[ok, p])
+            d[:, p] = np.interp(frames_all, frames_all[ok], d[ok, p])
+            z[:, p] = np.interp(frames_all, frames_all[ok], z[ok, p])
+    s2 = s1.copy()
+    for p in range(n_part):
+        a, b = long_gaps[p]
+        if a.size:
+            frames, sf, ok = fill_neighbours(s1, p, s1[:, p], a, b, length=lane.length)
+            s2[frames[ok], p] = sf[ok]
+    xy = lane.from_lane(s2, d)
+    out = np.concatenate((xy, z[..., None]), axis=-1)
+    # Where the local fit was made, keep it in Cartesian coordinates (as published).
+    keep = usable
+    out[keep] = fitted[keep]
+    return out, source, skeleton, None

@@ -1,0 +1,134 @@
+"""Orientation of the participants: the angle ``alpha(t)`` of eq. 4.
+
+``alpha`` is the angle about z of the body frame's x axis (the walking direction)
+in the lane frame. The paper takes the direction of the lane at the participant's
+position (section 3.3); the sign, i.e. whether the participant walks towards
+increasing or decreasing ``s``, comes from the participant's motion along the lane.
+For lanes where that is poor, ``"velocity"`` takes the direction of the horizontal
+velocity (and the lane direction while the participant stands).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.geometry.lane import Lane
+from crowdmocap.reconstruction._windows import WindowSums
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["estimate_orientation", "rotate_z", "rough_centre", "walking_sign"]
+
+
+def rotate_z(alpha: FloatArray, vectors: FloatArray) -> FloatArray:
+    """Rotate ``(..., 3)`` vectors about z by ``alpha`` (radians, broadcast)."""
+    vectors = np.asarray(vectors, dtype=np.float64)
+    cos, sin = np.cos(alpha), np.sin(alpha)
+    x = cos * vectors[..., 0] - sin * vectors[..., 1]
+    y = sin * vectors[..., 0] + cos * vectors[..., 1]
+    return np.stack((x, y, np.broadcast_to(vectors[..., 2], x.shape)), axis=-1)
+
+
+def rough_centre(positions: FloatArray) -> FloatArray:
+    """Mean of the measured markers of each participant-frame (NaN when none).
+
+    Parameters
+    ----------
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+
+    Returns
+    -------
+    ``(n_frames, n_participants, 3)`` metres.
+    """
+    valid = ~np.isnan(positions[..., 0])
+    count = valid.sum(axis=2)
+    total = np.where(valid[..., None], positions, 0.0).sum(axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count[..., None] > 0, total / count[..., None], np.nan)
+
+
+def walking_sign(lane: Lane, centre: FloatArray) -> NDArray[np.float64]:
+    """Direction of walking along the lane, per participant: +1 (increasing s) or -1.
+
+    Parameters
+    ----------
+    lane
+        The lane.
+    centre
+        ``(n_frames, n_participants, 3)`` rough positions, NaN where unknown.
+
+    Returns
+    -------
+    ``(n_participants,)`` array of +1.0 or -1.0 (+1 when the participant does not
+    move along the lane or has no data).
+    """
+    s, _ = lane.to_lane(centre[..., :2])
+    s_unwrapped = lane.unwrap(s, axis=0)
+    sign = np.ones(centre.shape[1])
+    for p in range(centre.shape[1]):
+        values = s_unwrapped[:, p][np.isfinite(s_unwrapped[:, p])]
+        if values.size >= 2:
+            steps = np.diff(values)
+            total = steps.sum()
+            if abs(total) > 0.05:
+                sign[p] = 1.0 if total > 0 else -1.0
+    return sign
+
+
+def estimate_orientation(
+    lane: Lane,
+    centre: FloatArray,
+    *,
+    sign: FloatArray | None = None,
+    mode: str = "lane",
+    frame_rate: float = 100.0,
+    stop_speed: float = 0.1,
+    window_s: float = 0.5,
+) -> FloatArray:
+    """Orientation ``alpha`` (radians) of each participant-frame.
+
+    Parameters
+    ----------
+    lane
+        The lane.
+    centre
+        ``(n_frames, n_participants, 3)`` positions (e.g. :func:`rough_centre`);
+        NaN where unknown.
+    sign
+        ``(n_participants,)`` walking direction (:func:`walking_sign` when None).
+    mode
+        ``"lane"``: the lane direction at ``centre`` times ``sign`` (the paper).
+        ``"velocity"``: the direction of the horizontal velocity, from a local linear
+        fit over ``window_s``; the lane direction where slower than ``stop_speed``.
+    frame_rate
+        Frames per second (for ``"velocity"``).
+    stop_speed
+        Speed (m/s) below which ``"velocity"`` uses the lane direction.
+    window_s
+        Window of the velocity fit in seconds.
+
+    Returns
+    -------
+    ``(n_frames, n_participants)`` radians, NaN where ``centre`` is NaN.
+    """
+    if sign is None:
+        sign = walking_sign(lane, centre)
+    s, _ = lane.to_lane(centre[..., :2])
+    tangent = lane.tangent(s) * np.asarray(sign)[None, :, None]
+    alpha = np.arctan2(tangent[..., 1], tangent[..., 0])
+    if mode != "velocity":
+        return alpha
+    n_frames = centre.shape[0]
+    half = max(1, round(window_s * frame_rate / 2))
+    frames = np.arange(n_frames)
+    for p in range(centre.shape[1]):
+        xy = centre[:, p, :2]
+        ok = np.isfinite(xy[:, 0])
+        sums = WindowSums(ok.astype(float), np.where(ok[:, None], xy, 0.0))
+        _, slope, _ = sums.fit(frames - half, frames + half, frames.astype(float), 2)
+        speed = np.hypot(slope[:, 0], slope[:, 1]) * frame_rate
+        moving = ok & (speed > stop_speed)
+        alpha[moving, p] = np.arctan2(slope[moving, 1], slope[moving, 0])
+    return alpha

@@ -1,0 +1,251 @@
+"""Adversarial scenes for the whole labeling pipeline (``label_capture``)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from crowdmocap.data import STATUS_GHOST, STATUS_LABELED
+from crowdmocap.geometry.lane import CircleLane, Lane
+from crowdmocap.labeling import LabelingOptions, label_capture
+
+from ._metrics import score_scene
+from ._scenes import ghost_fragments, make_scene, single_file
+
+
+def _oval_lane() -> Lane | None:
+    try:
+        from crowdmocap.geometry import OvalLane  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    for kwargs in (
+        {"straight_length": 2.3, "radius": 1.65},
+        {"straight_length_m": 2.3, "end_radius_m": 1.65},
+    ):
+        try:
+            return OvalLane(**kwargs)
+        except TypeError:
+            continue
+    return None
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_single_file_both_directions(rng, direction):
+    """Walking counter-clockwise and clockwise: L must stay on the walker's left.
+
+    12 walkers, 20 % loss in short fragments, 30 short ghosts. Names are checked
+    strictly (no N/R swap forgiven).
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(12, 12.0, rng=rng, direction=direction)
+    ghosts, starts = ghost_fragments(30, s.shape[0], lane, rng)
+    scene = make_scene(
+        s, d, rng=rng, direction=direction, loss=0.2, ghosts=ghosts, ghost_starts=starts
+    )
+    result = label_capture(scene.capture, lane, n_participants=12)
+    scores = score_scene(scene, result)
+    assert scores.right_participant >= 0.999
+    assert scores.right_name_strict >= 0.99
+    assert scores.ghosts_taken <= 0.05
+    assert result.info["direction"] == [direction] * 12
+
+
+def test_count_estimated_exactly(rng):
+    """Without the participant count, it is estimated from the linked tracks."""
+    lane = CircleLane(2.0)
+    s, d = single_file(14, 15.0, rng=rng)
+    scene = make_scene(s, d, rng=rng, loss=0.25)
+    result = label_capture(scene.capture, lane)
+    assert len(result.participants) == 14
+    info = result.info["participants"]
+    assert info["estimated"] is True
+    assert info["n_participants"] == 14
+    assert score_scene(scene, result).right_participant >= 0.99
+
+
+def test_participant_gone_for_five_seconds(rng):
+    """A walker vanishes completely for 5 s (and another for 2.5 s) in a dense crowd.
+
+    Both must be linked across their gap: the crowd's flow carries the prediction.
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(20, 20.0, rng=rng)
+    hidden = np.zeros(s.shape, dtype=bool)
+    hidden[600:1200, 4] = True  # 5 s
+    hidden[900:1200, 11] = True  # 2.5 s
+    scene = make_scene(s, d, rng=rng, loss=0.2, hidden=hidden)
+    for count in (20, None):
+        result = label_capture(scene.capture, lane, n_participants=count)
+        assert len(result.participants) == 20
+        assert score_scene(scene, result).right_participant >= 0.999
+
+
+def test_overtaking_in_a_wide_lane(rng):
+    """Two walkers pass each other side by side (a wide lane lets one overtake).
+
+    While they pass, their markers share the same position along the lane; only the
+    lateral offset and the rigid co-motion of each body tell them apart.
+    """
+    lane = CircleLane(2.0)
+    n_frames = 120 * 10
+    t = np.arange(n_frames) / 120
+    s = np.column_stack((0.3 + 1.2 * t, 2.0 + 0.9 * t, 6.0 + 1.0 * t))
+    d = np.column_stack((np.full(n_frames, -0.3), np.full(n_frames, 0.3), np.zeros(n_frames)))
+    scene = make_scene(s, d, rng=rng, loss=0.25, tau_s=0.2)
+    result = label_capture(scene.capture, lane, n_participants=3)
+    scores = score_scene(scene, result)
+    assert scores.right_participant >= 0.995
+    assert scores.right_name >= 0.99
+
+
+def test_static_reflection_where_a_participant_stands_in_a_jam(rng):
+    """A reflection sits at shoulder height exactly where a walker stands during a jam.
+
+    The crowd stops for 4 s; the reflection appears with the jam and lasts 6 s more.
+    It must become a ghost, and the walker standing there must keep its markers.
+    """
+    lane = CircleLane(2.0)
+    n_frames = 120 * 16
+    t = np.arange(n_frames) / 120
+    n = 10
+    # Walk, stop between 4 s and 8 s, walk again.
+    speed = np.where((t > 4) & (t < 8), 0.0, 0.8)
+    base = np.cumsum(speed) / 120
+    s = np.arange(n)[None, :] * lane.length / n + base[:, None]
+    d = np.zeros_like(s)
+    k = 3
+    stand = 120 * 6
+    xy = lane.from_lane(np.array([s[stand, k]]), np.array([0.0]))[0]
+    length = 120 * 10
+    reflection = np.column_stack(
+        (np.full(length, xy[0]), np.full(length, xy[1]), np.full(length, 1.42))
+    )
+    scene = make_scene(
+        s, d, rng=rng, loss=0.15, ghosts=[reflection], ghost_starts=[int(4.2 * 120)]
+    )
+    result = label_capture(scene.capture, lane, n_participants=n)
+    scores = score_scene(scene, result)
+    ghost_point = scene.capture.n_points - 1
+    of_ghost = result.capture.fragment_point == ghost_point
+    assert np.all(result.status[of_ghost] != STATUS_LABELED)
+    assert scores.right_participant >= 0.999
+    assert scores.ghosts_taken == 0.0
+
+
+def test_long_reflection_in_a_moving_crowd_is_a_ghost(rng):
+    """A static marker at shoulder height inside the lane lasts the whole trial.
+
+    Every walker passes through it; it moves with no one, so it is a ghost (and is
+    reported as a reflection), and it must not break anyone's track.
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(8, 12.0, rng=rng)
+    xy = lane.from_lane(np.array([1.0]), np.array([0.05]))[0]
+    n_frames = s.shape[0]
+    reflection = np.column_stack(
+        (np.full(n_frames, xy[0]), np.full(n_frames, xy[1]), np.full(n_frames, 1.45))
+    )
+    scene = make_scene(s, d, rng=rng, loss=0.1, ghosts=[reflection], ghost_starts=[0])
+    result = label_capture(scene.capture, lane, n_participants=8)
+    scores = score_scene(scene, result)
+    assert scores.ghosts_taken == 0.0
+    assert scores.right_participant >= 0.999
+    assert any(dec.kind == "ghost" for dec in result.decisions)
+
+
+def test_ghost_crossing_a_participant(rng):
+    """A ghost crosses the lane at shoulder height right through a walker.
+
+    For a few frames it is where the walker's markers are; it does not move with them.
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(6, 8.0, rng=rng, speed=0.8)
+    t0, length = 360, 90
+    k = 2
+    s_cross = np.full(length, s[t0 + length // 2, k])
+    d_cross = np.linspace(-0.6, 0.6, length)
+    xy = lane.from_lane(s_cross, d_cross)
+    ghost = np.column_stack((xy, np.full(length, 1.45)))
+    scene = make_scene(s, d, rng=rng, loss=0.1, ghosts=[ghost], ghost_starts=[t0])
+    result = label_capture(scene.capture, lane, n_participants=6)
+    scores = score_scene(scene, result)
+    assert scores.ghosts_taken == 0.0
+    assert scores.right_participant >= 0.999
+
+
+def test_duration_rule_drops_every_short_fragment(rng):
+    """The paper's ghost rule: every fragment under 1 s is a ghost, the rest labeled."""
+    lane = CircleLane(2.0)
+    s, d = single_file(6, 10.0, rng=rng)
+    scene = make_scene(s, d, rng=rng, loss=0.1, tau_s=0.5)
+    options = LabelingOptions(ghost_rule="duration")
+    result = label_capture(scene.capture, lane, n_participants=6, options=options)
+    short = result.capture.fragment_length < 120
+    assert np.all(result.status[short] == STATUS_GHOST)
+    assert np.all(result.status[~short] == STATUS_LABELED)
+
+
+def test_oval_lane(rng):
+    """Walkers on an oval lane: straights and ends, names relative to the lane's normal."""
+    lane = _oval_lane()
+    if lane is None:
+        pytest.skip("crowdmocap.geometry.OvalLane is not available yet")
+    s, d = single_file(14, 12.0, rng=rng, lane=lane, direction=-1.0)
+    scene = make_scene(s, d, rng=rng, lane=lane, direction=-1.0, loss=0.2)
+    result = label_capture(scene.capture, lane, n_participants=14)
+    scores = score_scene(scene, result)
+    assert scores.right_participant >= 0.999
+    assert scores.right_name_strict >= 0.99
+
+
+def test_fragment_jumping_between_markers_is_split(rng):
+    """A point continues on another marker without a gap: it is split where it jumps."""
+    lane = CircleLane(2.0)
+    s, d = single_file(4, 6.0, rng=rng)
+    scene = make_scene(s, d, rng=rng, loss=0.0)
+    dense = scene.capture.dense()
+    # Point 0 (participant 0, H) continues on participant 0's L from frame 300 on.
+    dense[300:, 0] = dense[300:, 1]
+    dense[300:, 1] = np.nan
+    capture = type(scene.capture).from_dense(dense, scene.capture.labels, 120.0, units="m")
+    result = label_capture(capture, lane, n_participants=4)
+    assert result.capture.n_fragments == capture.n_fragments + 1
+    assert result.info["n_split"] == 1
+    pieces = np.flatnonzero(result.capture.fragment_point == 0)
+    assert pieces.size == 2
+    assert np.all(result.status[pieces] == STATUS_LABELED)
+    assert result.participant[pieces[0]] == result.participant[pieces[1]]
+    assert [result.markers[m] for m in result.marker[pieces]] == ["H", "L"]
+    result.marker_set()  # no two fragments hold one marker at one frame
+
+
+def test_no_marker_held_twice(rng):
+    """Exact invariant: no participant marker is held by two fragments on one frame."""
+    lane = CircleLane(2.0)
+    s, d = single_file(16, 8.0, rng=rng)
+    ghosts, starts = ghost_fragments(60, s.shape[0], lane, rng)
+    scene = make_scene(s, d, rng=rng, loss=0.3, ghosts=ghosts, ghost_starts=starts)
+    result = label_capture(scene.capture, lane)
+    markers = result.marker_set()
+    assert markers.n_participants == len(result.participants)
+
+
+@pytest.mark.slow
+def test_dense_trial_is_fast(rng):
+    """28 walkers, 60 s at 120 Hz, 32 % loss (~550k samples, ~7k fragments).
+
+    Checks accuracy and that nothing is quadratic (a loose bound: shared machines).
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(28, 60.0, rng=rng)
+    ghosts, starts = ghost_fragments(50, s.shape[0], lane, rng)
+    scene = make_scene(s, d, rng=rng, loss=0.32, ghosts=ghosts, ghost_starts=starts)
+    tic = time.perf_counter()
+    result = label_capture(scene.capture, lane, n_participants=28)
+    elapsed = time.perf_counter() - tic
+    scores = score_scene(scene, result)
+    assert scores.right_participant >= 0.995
+    assert scores.right_name >= 0.99
+    assert elapsed < 20.0

@@ -1,0 +1,69 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from crowdmocap.errors import OutputExistsError
+from crowdmocap.staging import staged_output
+
+
+def test_new_folder_appears_only_when_complete(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with staged_output(out) as staging:
+        (staging / "a.csv").write_text("x")
+        assert not out.exists()
+    assert (out / "a.csv").read_text() == "x"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_failure_leaves_nothing_behind(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError, match="boom"), staged_output(out) as staging:
+        (staging / "a.csv").write_text("x")
+        raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_leaves_nothing_behind(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt), staged_output(out) as staging:
+        (staging / "a.csv").write_text("x")
+        raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_non_empty_folder_is_refused_and_unchanged(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("user data")
+    with pytest.raises(OutputExistsError, match="not empty"), staged_output(out):
+        pass
+    assert [p.name for p in out.iterdir()] == ["mine.txt"]
+
+
+def test_force_replaces_only_our_files(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("user data")
+    (out / "a.csv").write_text("old")
+    with staged_output(out, force=True) as staging:
+        (staging / "a.csv").write_text("new")
+    assert (out / "mine.txt").read_text() == "user data"
+    assert (out / "a.csv").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_empty_existing_folder_is_accepted(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    with staged_output(out) as staging:
+        (staging / "a.csv").write_text("x")
+    assert (out / "a.csv").exists()
+
+
+def test_a_file_in_place_of_the_folder_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.write_text("not a folder")
+    with pytest.raises(OutputExistsError, match="not a folder"), staged_output(out):
+        pass
