@@ -79,13 +79,15 @@ class _Sampler:
         self.interval_s = interval_s
         self.stage = "startup"
         self.peaks: dict[str, int] = {}
+        self.cpu: dict[str, float] = {}
+        self._cpu_start = time.process_time()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
-        self._statm = open("/proc/self/statm", "rb")  # noqa: SIM115 - kept open while sampling
+        self._statm = os.open("/proc/self/statm", os.O_RDONLY)
 
     def _rss(self) -> int:
-        self._statm.seek(0)
-        return int(self._statm.read().split()[1]) * PAGE
+        # pread: no shared file offset between the sampling and the main thread
+        return int(os.pread(self._statm, 256, 0).split()[1]) * PAGE
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -99,6 +101,9 @@ class _Sampler:
 
     def enter(self, stage: str) -> None:
         self.note()
+        now = time.process_time()
+        self.cpu[self.stage] = self.cpu.get(self.stage, 0.0) + now - self._cpu_start
+        self._cpu_start = now
         self.stage = stage
         self.note()
 
@@ -110,7 +115,7 @@ class _Sampler:
         self.note()
         self._stop.set()
         self._thread.join()
-        self._statm.close()
+        os.close(self._statm)
 
 
 def _stages_by_hand(path: str, out: str, sampler: _Sampler) -> tuple[Any, dict[str, float], str]:
@@ -171,6 +176,7 @@ def stages(path: str, out: str) -> dict[str, Any]:
         "timings": timings,
         "label_timings": {k: float(v) for k, v in sub.items()} if isinstance(sub, dict) else {},
         "stage_peak_rss_bytes": sampler.peaks,
+        "stage_cpu_seconds": sampler.cpu,
         "peak_rss_bytes": _self_peak_bytes(),
         "n_frames": capture.n_frames,
         "n_points": capture.n_points,

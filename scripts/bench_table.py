@@ -36,8 +36,9 @@ def render(content: dict[str, Any]) -> str:
         "",
         "| trial | file MB | fragments | valid samples | "
         + " | ".join(f"{s} s" for s in STAGES)
-        + " | reconstruct s | c3d stream s | fromfile s | ratio | peak MB | peak / file |",
-        "|---|---:|---:|---:|" + "---:|" * len(STAGES) + "---:|---:|---:|---:|---:|---:|",
+        + " | reconstruct s | c3d stream s | fromfile s | ratio | CPU ratio | peak MB"
+        + " | peak / file |",
+        "|---|---:|---:|---:|" + "---:|" * len(STAGES) + "---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, r in content.get("trials", {}).items():
         stages = r.get("stage_seconds", {})
@@ -46,6 +47,7 @@ def render(content: dict[str, Any]) -> str:
             + " | ".join(_s(stages.get(s)) for s in STAGES)
             + f" | {_s(r['command_seconds'])} | {_s(r['c3d_stream_seconds'])} | "
             f"{_s(r['fromfile_seconds'])} | {r['ratio_to_c3d_stream']:.2f} | "
+            f"{r.get('ratio_cpu_to_c3d_stream', float('nan')):.2f} | "
             f"{r['command_peak_rss_bytes'] / MB:.0f} | {r['peak_over_file']:.2f} |"
         )
     scaling = content.get("scaling") or {}
@@ -53,10 +55,11 @@ def render(content: dict[str, Any]) -> str:
         stage_text = ", ".join(f"{k} {v:.2f}" for k, v in scaling["stage_exponents"].items())
         lines += [
             "",
-            f"Scaling series ({', '.join(scaling['trials'])}): pipeline time grows as "
-            f"valid samples^{scaling['pipeline_exponent']:.2f} (whole command "
+            f"Scaling series ({', '.join(scaling['trials'])}): pipeline CPU time grows as "
+            f"valid samples^{scaling['pipeline_exponent']:.2f} (wall "
+            f"^{scaling.get('pipeline_wall_exponent', float('nan')):.2f}, whole command "
             f"^{scaling['command_exponent']:.2f}; stages: {stage_text or '-'}); "
-            "microseconds per valid sample: "
+            "CPU microseconds per valid sample: "
             + ", ".join(f"{v:.2f}" for v in scaling["microseconds_per_sample"])
             + ".",
         ]

@@ -7,6 +7,7 @@ The sample (``examples/sample_trial.c3d``, with its truth in
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -40,7 +41,21 @@ def main() -> int:
     if truth.is_dir():
         print("\n$ crowdmocap evaluate labeling", truth.relative_to(REPO), OUT.relative_to(REPO))
         cmd = [sys.executable, "-m", "crowdmocap", "evaluate", "labeling", str(truth), str(OUT)]
-        status = subprocess.run(cmd, check=False).returncode
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True)
+        status = proc.returncode
+        if status != 0:
+            print(proc.stderr, file=sys.stderr)
+            return status
+        score = json.loads(proc.stdout)
+        error = score.get("position_error", {})
+        print(f"samples given to the right participant: {score['right_participant_share']:.2%}")
+        print(f"samples with the right marker name:     {score['right_name_share']:.2%}")
+        print(f"ghost samples taken:                    {score['ghost_taken_share']:.2%}")
+        if error:
+            print(
+                f"position error: mean {1000 * error['mean_m']:.1f} mm, "
+                f"max {1000 * error['max_m']:.1f} mm"
+            )
     print(f"\nOpen {OUT / 'report.html'} in a browser to see the report.")
     return status
 

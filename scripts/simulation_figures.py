@@ -100,7 +100,9 @@ def speed_against_density(out: Path) -> None:
         for rho, v in zip(density, speeds, strict=True):
             near = np.abs(real[:, 0] - rho) < 0.1
             if near.sum() > 20:
-                print(f"speed rho={rho:.2f}: sim {v:.2f} real median {np.median(real[near, 1]):.2f}")
+                print(
+                    f"speed rho={rho:.2f}: sim {v:.2f} real median {np.median(real[near, 1]):.2f}"
+                )
     ax.plot(density, speeds, "o-", color="C3", label="simulated (mean speed)")
     ax.set_xlabel("density (1/m)")
     ax.set_ylabel("speed (m/s)")

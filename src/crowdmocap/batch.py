@@ -55,6 +55,7 @@ __all__ = [
     "run_batch",
     "run_batch_command",
     "trial_folder_names",
+    "write_batch_csv",
 ]
 
 #: Name of the summary file in the output tree.
@@ -324,12 +325,31 @@ def _install(staged: Path, target: Path, old: dict[str, Any] | None) -> None:
     os.replace(staged / MARKER_NAME, target / MARKER_NAME)
 
 
+#: State of a pool worker process: once interrupted, it starts no other trial.
+_WORKER = {"pool": False, "interrupted": False}
+
+
+def _pool_worker_init() -> None:
+    _WORKER["pool"] = True
+
+
 def _run_task(task: _Task) -> BatchRow:
     """Run one trial: skip it when complete, else reconstruct it and move it into place.
 
     Every :class:`Exception` becomes a failed row; an interrupt propagates after the
-    staging folder is removed.
+    staging folder is removed (and a pool worker then refuses the trials queued to it).
     """
+    if _WORKER["interrupted"]:
+        raise KeyboardInterrupt
+    try:
+        return _run_task_body(task)
+    except KeyboardInterrupt:
+        if _WORKER["pool"]:
+            _WORKER["interrupted"] = True
+        raise
+
+
+def _run_task_body(task: _Task) -> BatchRow:
     start = time.perf_counter()
     target = task.folder
 
@@ -419,7 +439,11 @@ def _run_in_processes(
 ) -> None:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=_pool_context())
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)),
+        mp_context=_pool_context(),
+        initializer=_pool_worker_init,
+    )
     futures = {pool.submit(_run_task, task): index for index, task in enumerate(tasks)}
     pending = set(futures)
     try:

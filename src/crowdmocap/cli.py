@@ -33,10 +33,10 @@ EXAMPLES = """examples:
 class _Console:
     """Messages for a person: quiet with -q, more with -v, progress only on a terminal."""
 
-    def __init__(self, verbosity: int, stream: TextIO = sys.stderr) -> None:
+    def __init__(self, verbosity: int, stream: TextIO | None = None) -> None:
         self.verbosity = verbosity
-        self.stream = stream
-        self.tty = stream.isatty()
+        self.stream: TextIO = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty()
         self._stage: str | None = None
         self._start = 0.0
 
@@ -256,8 +256,8 @@ def summary_table(result: Any) -> str:
     for name, item in people.items():
         counts = item["frames_by_source"]
         lines.append(
-            f"{name:<12} {100 * item['share_with_markers']:5.1f}% {item['longest_gap_s']:10.2f} s  "
-            + " ".join(f"{counts[s]:>6}" for s in SOURCES)
+            f"{name:<12} {100 * item['share_with_markers']:5.1f}% "
+            f"{item['longest_gap_s']:10.2f} s  " + " ".join(f"{counts[s]:>6}" for s in SOURCES)
         )
     trial = summary["trial"]
     lines.append(
@@ -335,7 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         console.clear()
         print(f"{PROG}: error: interrupted: nothing was written", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - last resort: one line, never a traceback
+    except Exception as exc:  # last resort: one line, never a traceback
         if args.debug:
             raise
         console.clear()

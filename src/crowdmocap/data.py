@@ -554,6 +554,30 @@ class Labeling:
         object.__setattr__(self, "marker", _frozen(marker))
         object.__setattr__(self, "status", _frozen(status))
 
+    def _check_no_overlap(self) -> None:
+        """Raise when two labeled fragments hold one marker of one participant at once."""
+        cap = self.capture
+        labeled = np.flatnonzero(self.status == STATUS_LABELED)
+        if labeled.size < 2:
+            return
+        key = self.participant[labeled] * len(self.markers) + self.marker[labeled]
+        start = cap.fragment_start[labeled]
+        order = np.lexsort((start, key))
+        key, start = key[order], start[order]
+        stop = cap.fragment_stop[labeled][order]
+        # Within one (participant, marker), fragments sorted by start must not overlap;
+        # if any two overlap, two consecutive ones do.
+        clash = np.flatnonzero((key[1:] == key[:-1]) & (start[1:] < stop[:-1]))
+        if clash.size:
+            i = clash[0]
+            p, m = divmod(int(key[i + 1]), len(self.markers))
+            frame = int(start[i + 1])
+            raise InvalidDataError(
+                f"Two fragments hold marker {self.markers[m]} of participant "
+                f"{self.participants[p]} at frame {frame}.",
+                hint="fix the labels or the overrides so that fragments do not overlap",
+            )
+
     def marker_set(self) -> MarkerSet:
         """Scatter the labeled fragments into a dense :class:`MarkerSet`.
 
@@ -572,13 +596,6 @@ class Labeling:
         who = self.participant[frag[keep]]
         which = self.marker[frag[keep]]
         flat = np.ravel_multi_index((frames, who, which), shape)
-        if np.unique(flat).size != flat.size:
-            dup = flat[np.flatnonzero(np.diff(np.sort(flat)) == 0)[0]]
-            f, p, m = np.unravel_index(dup, shape)
-            raise InvalidDataError(
-                f"Two fragments hold marker {self.markers[m]} of participant "
-                f"{self.participants[p]} at frame {f}.",
-                hint="fix the labels or the overrides so that fragments do not overlap",
-            )
+        self._check_no_overlap()
         positions.reshape(-1, 3)[flat] = cap.samples[keep]
         return MarkerSet(cap.frame_rate, self.participants, self.markers, positions)

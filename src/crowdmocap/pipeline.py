@@ -243,7 +243,7 @@ def _as_dict(report: Any) -> dict[str, Any]:
     return {"report": str(report)}
 
 
-def _longest_run(mask: np.ndarray) -> int:
+def _longest_run(mask: Any) -> int:
     """Length of the longest run of True in a 1-D mask."""
     from crowdmocap.data import find_runs
 
@@ -279,10 +279,8 @@ def summarize(result: Reconstruction) -> dict[str, Any]:
             "frames_with_markers": int(any_seen.sum()),
             "share_with_markers": float(any_seen.mean()) if traj.n_frames else 0.0,
             "marker_share": {m: float(seen[:, k].mean()) for k, m in enumerate(markers)},
-            "longest_gap_s": _longest_run(~any_seen) / rate,
-            "frames_by_source": {
-                s: int((source == code).sum()) for code, s in enumerate(SOURCES)
-            },
+            "longest_gap_s": _longest_run(np.logical_not(any_seen)) / rate,
+            "frames_by_source": {s: int((source == code).sum()) for code, s in enumerate(SOURCES)},
             "fragments": int(((lab.participant == index) & (lab.status == STATUS_LABELED)).sum()),
             "decisions": decisions_by_participant.get(name, []),
             "estimation": estimation_people.get(name, {}),
@@ -355,30 +353,33 @@ def write_outputs(result: Reconstruction, folder: Path, *, report: bool = True) 
         The names of the files written.
     """
     from crowdmocap import io
+    from crowdmocap.analysis import write_analysis_csv
 
     folder = Path(folder)
-    written = []
+    summary = summarize(result)
     io.write_trajectories_csv(folder / "trajectories.csv", result.trajectories, lane=result.lane)
     io.write_markers_csv(folder / "markers.csv", result.labeling)
     alignment = result.alignment.to_dict()
     alignment["lane"] = result.lane.to_dict()
     alignment["floor_tilt_deg"] = result.alignment.tilt_deg()
     write_json(folder / "alignment.json", alignment)
-    write_json(folder / "summary.json", _finite(summarize(result)))
+    write_json(folder / "summary.json", _finite(summary))
     io.write_pedpy_txt(folder / "trajectories.txt", result.trajectories)
     io.write_labeled_c3d(folder / "labeled.c3d", result.labeling, result.capture)
-    written += [
+    write_analysis_csv(folder / "analysis.csv", result.trajectories, result.lane)
+    written = [
         "trajectories.csv",
         "markers.csv",
         "alignment.json",
         "summary.json",
         "trajectories.txt",
         "labeled.c3d",
+        "analysis.csv",
     ]
     if report:
         from crowdmocap.plotting.report import write_report
 
-        written += write_report(result, folder)
+        written += write_report(result, folder, summary=summary)
     return written
 
 

@@ -2,7 +2,10 @@
 
 Trials are simulated at fixed seeds and written once into a cache folder,
 ``$CROWDMOCAP_BENCH_DIR`` (default ``<tmp>/crowdmocap-bench``), beside a JSON
-description; a trial is simulated again only when its description changes. Each
+description (the spec: size, seed, scene changes; the crowdmocap version); a trial is
+simulated again when its description changes or with ``CROWDMOCAP_BENCH_REFRESH=1``
+(after a change of the simulator: the full scene and the hash of the simulator's source
+are recorded beside each trial and in the results). Each
 measurement runs in its own process (``scripts/bench_floor.py``) and its peak memory
 is read with ``os.wait4``. ``CROWDMOCAP_BENCH_QUICK=1`` selects a short subset.
 Results accumulate in ``$CROWDMOCAP_BENCH_RESULTS`` (default ``docs/performance.json``).
@@ -79,18 +82,19 @@ class TrialSpec:
         )
 
     def describe(self) -> dict[str, Any]:
+        """What identifies the cached trial: the spec (with its scene changes), the version.
+
+        The full scene (every default included) is recorded beside it, but a new option
+        or a changed default of the simulator does not invalidate the cache: refresh it
+        with ``CROWDMOCAP_BENCH_REFRESH=1``.
+        """
         from crowdmocap import __version__
 
-        return {
-            "spec": asdict(self),
-            "scene": self.options().to_dict(),
-            "version": __version__,
-            "simulator_sha256": simulator_sha256(),
-        }
+        return {"spec": asdict(self), "version": __version__}
 
 
 def simulator_sha256() -> str:
-    """Hash of the simulator's and the C3D writer's source: a change simulates again."""
+    """Hash of the simulator's and the C3D writer's source (recorded beside a trial)."""
     import crowdmocap
 
     package = Path(crowdmocap.__file__).parent
@@ -164,7 +168,8 @@ def trial_path(spec: TrialSpec) -> Path:
     path = folder / f"{spec.name}-s{spec.seed}.c3d"
     meta_path = path.with_suffix(".json")
     description = spec.describe()
-    if path.is_file() and meta_path.is_file():
+    refresh = os.environ.get("CROWDMOCAP_BENCH_REFRESH", "") not in ("", "0")
+    if path.is_file() and meta_path.is_file() and not refresh:
         with contextlib.suppress(ValueError):
             meta = json.loads(meta_path.read_text())
             if meta.get("description") == json.loads(json.dumps(description)):
@@ -181,6 +186,8 @@ def trial_path(spec: TrialSpec) -> Path:
     capture = trial.capture
     meta = {
         "description": description,
+        "scene": spec.options().to_dict(),
+        "simulator_sha256": simulator_sha256(),
         "simulate_seconds": simulated,
         "n_frames": capture.n_frames,
         "n_points": capture.n_points,
@@ -216,6 +223,10 @@ def run_measured(command: list[str]) -> dict[str, Any]:
     return dict(json.loads(completed.stdout.strip().splitlines()[-1]))
 
 
+def _cpu(measured: dict[str, Any]) -> float:
+    return float(measured["user_seconds"] + measured["system_seconds"])
+
+
 def run_floor_child(mode: str, *args: str) -> dict[str, Any]:
     """Run ``scripts/bench_floor.py MODE ARGS`` and merge its own report in."""
     outer = run_measured([sys.executable, str(FLOOR_SCRIPT), mode, *args])
@@ -226,6 +237,7 @@ def run_floor_child(mode: str, *args: str) -> dict[str, Any]:
     inner = json.loads(outer["stdout"].strip().splitlines()[-1])
     inner["process_seconds"] = outer["seconds"]
     inner["process_peak_rss_bytes"] = outer["peak_rss_bytes"]
+    inner["process_cpu_seconds"] = _cpu(outer)
     return dict(inner)
 
 
@@ -305,13 +317,6 @@ def measure_trial(spec: TrialSpec, path: Path, work: Path, benchmark: Any) -> di
     """
     warm_cache(path)
     file_bytes = path.stat().st_size
-    fromfile = run_floor_child("fromfile", str(path))
-    out = work / "stages-out"
-    shutil.rmtree(out, ignore_errors=True)
-    stages = run_floor_child("stages", str(path), str(out))
-    shutil.rmtree(out, ignore_errors=True)
-    shutil.rmtree(f"{out}-by-hand", ignore_errors=True)
-
     floors: list[dict[str, Any]] = []
     commands: list[dict[str, Any]] = []
     command_out = work / "command-out"
@@ -327,6 +332,13 @@ def measure_trial(spec: TrialSpec, path: Path, work: Path, benchmark: Any) -> di
     benchmark.pedantic(command, setup=before_round, rounds=rounds, iterations=1)
     shutil.rmtree(command_out, ignore_errors=True)
 
+    fromfile = run_floor_child("fromfile", str(path))
+    out = work / "stages-out"
+    shutil.rmtree(out, ignore_errors=True)
+    stages = run_floor_child("stages", str(path), str(out))
+    shutil.rmtree(out, ignore_errors=True)
+    shutil.rmtree(f"{out}-by-hand", ignore_errors=True)
+
     failed = [c for c in commands if c["returncode"] != 0]
     command_seconds = statistics.median(c["seconds"] for c in commands)
     floor_seconds = statistics.median(f["seconds"] for f in floors)
@@ -336,6 +348,8 @@ def measure_trial(spec: TrialSpec, path: Path, work: Path, benchmark: Any) -> di
         "spec": asdict(spec),
         "file_bytes": file_bytes,
         "loss_share": meta.get("loss_share"),
+        "simulator_sha256": meta.get("simulator_sha256"),
+        "simulator_changed_since": meta.get("simulator_sha256") != simulator_sha256(),
         "n_frames": stages["n_frames"],
         "n_points": stages["n_points"],
         "n_fragments": stages["n_fragments"],
@@ -345,24 +359,30 @@ def measure_trial(spec: TrialSpec, path: Path, work: Path, benchmark: Any) -> di
         "stages_error": stages.get("error", ""),
         "label_stage_seconds": stages["label_timings"],
         "stage_peak_rss_bytes": stages["stage_peak_rss_bytes"],
+        "stage_cpu_seconds": stages.get("stage_cpu_seconds", {}),
+        "import_seconds": stages["import_seconds"],
         "stages_process_seconds": stages["process_seconds"],
         "stages_peak_rss_bytes": stages["process_peak_rss_bytes"],
         "pipeline_seconds": float(sum(stages["timings"].values())),
         "command_seconds": command_seconds,
         "command_seconds_all": [c["seconds"] for c in commands],
         "command_peak_rss_bytes": command_peak,
+        "command_cpu_seconds": statistics.median(_cpu(c) for c in commands),
         "command_failures": [c["stderr"][-500:] for c in failed],
         "c3d_stream_seconds": floor_seconds,
         "c3d_stream_seconds_all": [f["seconds"] for f in floors],
         "c3d_stream_only_seconds": statistics.median(f["stream_seconds"] for f in floors),
         "c3d_stream_process_seconds": statistics.median(f["process_seconds"] for f in floors),
         "c3d_stream_peak_rss_bytes": max(f["process_peak_rss_bytes"] for f in floors),
+        "c3d_stream_cpu_seconds": statistics.median(f["process_cpu_seconds"] for f in floors),
         "fromfile_seconds": fromfile["seconds"],
         "fromfile_read_seconds": fromfile["read_seconds"],
         "fromfile_peak_rss_bytes": fromfile["process_peak_rss_bytes"],
         "ratio_to_c3d_stream": command_seconds / floor_seconds,
         "ratio_to_c3d_stream_process": command_seconds
         / statistics.median(f["process_seconds"] for f in floors),
+        "ratio_cpu_to_c3d_stream": statistics.median(_cpu(c) for c in commands)
+        / statistics.median(f["process_cpu_seconds"] for f in floors),
         "peak_over_file": command_peak / file_bytes,
         "rounds": rounds,
     }
@@ -414,27 +434,43 @@ def scaling_exponent(samples: list[float], seconds: list[float]) -> float:
 
 
 def scaling(results: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Exponents of the pipeline's time (and each sizeable stage's) in valid samples."""
+    """Exponents of the pipeline's time (and each sizeable stage's) in valid samples.
+
+    The exponents are fitted on CPU time, which other work on the machine disturbs
+    less than wall-clock time; the wall-clock exponent is reported beside.
+    """
     series = sorted(
         (r for r in results.values() if r["spec"]["series"]), key=lambda r: r["n_samples"]
     )
     samples = [float(r["n_samples"]) for r in series]
+
+    def cpu(r: dict[str, Any], stage: str | None = None) -> float:
+        table = r.get("stage_cpu_seconds") or r["stage_seconds"]
+        if stage is not None:
+            return float(table.get(stage, 0.0))
+        return float(sum(table.get(s, 0.0) for s in r["stage_seconds"]))
+
+    pipeline_cpu = [cpu(r) for r in series]
     out: dict[str, Any] = {
         "trials": [r["spec"]["name"] for r in series],
         "n_samples": samples,
         "pipeline_seconds": [r["pipeline_seconds"] for r in series],
+        "pipeline_cpu_seconds": pipeline_cpu,
         "command_seconds": [r["command_seconds"] for r in series],
         "microseconds_per_sample": [
-            1e6 * r["pipeline_seconds"] / s for r, s in zip(series, samples, strict=True)
+            1e6 * t / s for t, s in zip(pipeline_cpu, samples, strict=True)
         ],
-        "pipeline_exponent": scaling_exponent(samples, [r["pipeline_seconds"] for r in series]),
+        "pipeline_exponent": scaling_exponent(samples, pipeline_cpu),
+        "pipeline_wall_exponent": scaling_exponent(
+            samples, [r["pipeline_seconds"] for r in series]
+        ),
         "command_exponent": scaling_exponent(samples, [r["command_seconds"] for r in series]),
         "stage_exponents": {},
     }
     if series:
-        total = sum(r["pipeline_seconds"] for r in series)
+        total = sum(pipeline_cpu)
         for stage in series[-1]["stage_seconds"]:
-            times = [r["stage_seconds"].get(stage, 0.0) for r in series]
+            times = [cpu(r, stage) for r in series]
             if sum(times) >= 0.1 * total:  # only the stages that matter
                 out["stage_exponents"][stage] = scaling_exponent(samples, times)
     return out

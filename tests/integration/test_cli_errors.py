@@ -40,7 +40,7 @@ def test_missing_input_gives_one_line_and_exit_1(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     "content",
-    [b"", b"not a c3d file at all", bytes(np.random.default_rng(3).integers(0, 256, 4096, np.uint8))],
+    [b"", b"not a c3d file at all", np.random.default_rng(3).bytes(4096)],
     ids=["empty", "text", "random"],
 )
 def test_bad_files_give_one_line_and_leave_nothing(tmp_path: Path, content: bytes) -> None:

@@ -58,11 +58,18 @@ def test_simulate_writes_the_truth_beside_the_trial(trial: Path) -> None:
 
 
 def test_reconstruct_writes_the_contract_files(reconstructed: Path) -> None:
-    assert CONTRACT_FILES <= {p.name for p in reconstructed.iterdir()}
+    assert {p.name for p in reconstructed.iterdir()} >= CONTRACT_FILES
     with (reconstructed / "trajectories.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert list(rows[0])[:8] == [
-        "participant", "frame", "time_s", "x", "y", "z", "source", "n_markers"
+        "participant",
+        "frame",
+        "time_s",
+        "x",
+        "y",
+        "z",
+        "source",
+        "n_markers",
     ]
     frames = {int(r["frame"]) for r in rows}
     participants = {r["participant"] for r in rows}

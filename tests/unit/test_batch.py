@@ -29,6 +29,7 @@ from crowdmocap.batch import (
     run_batch_command,
     trial_folder_names,
 )
+from crowdmocap.cli import main
 from crowdmocap.config import Config
 from crowdmocap.errors import ConfigError, InputNotFoundError, InvalidFileError
 
@@ -36,6 +37,10 @@ from crowdmocap.errors import ConfigError, InputNotFoundError, InvalidFileError
 def fake_runner(input_path: Path, out: Path, *, config: Config, report: bool) -> dict[str, float]:
     """Write a fake reconstruction of a ``TRIAL...`` text file (module level: picklable)."""
     content = Path(input_path).read_bytes()
+    if b"INTERRUPT" in content:
+        out.mkdir()
+        (out / "trajectories.csv").write_text("half written")
+        raise KeyboardInterrupt
     if not content.startswith(b"TRIAL"):
         raise InvalidFileError(
             "Not a C3D file: the header is not valid", path=str(input_path), hint="re-export it"
@@ -312,24 +317,32 @@ def test_interrupt_exit_status(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert "rerun the same command to resume" in capsys.readouterr().err
 
 
-def test_worker_processes(tmp_path: Path, rng: np.random.Generator) -> None:
+def test_worker_processes_interrupt_and_resume(tmp_path: Path, rng: np.random.Generator) -> None:
+    """Two worker processes: an interrupt in one, then the resume with a broken trial."""
     trials = _folder_of_trials(tmp_path, rng)
+    for name in ("d", "e"):
+        _trial(trials / f"{name}.c3d")
+    _trial(trials / "b.c3d", "INTERRUPT")
     out = tmp_path / "out"
-    status = run_batch_command(
-        _args([trials], out, workers=2), lambda text: None, runner=fake_runner
-    )
-    assert status == 1
-    assert _statuses(out) == {
-        "a.c3d": "done",
-        "b.c3d": "done",
-        "c.c3d": "done",
+    with pytest.raises(KeyboardInterrupt):
+        run_batch([trials], out, config=Config(), workers=2, runner=fake_runner)
+    before = _statuses(out)
+    assert "b.c3d" not in before
+    assert all(v == ("failed" if k == "broken.c3d" else "done") for k, v in before.items())
+    folders = {p.name for p in out.iterdir() if p.is_dir()}
+    assert folders == {Path(k).stem for k, v in before.items() if v == "done"}
+    assert _hidden(out) == []
+
+    _trial(trials / "b.c3d")
+    args = _args([trials], out, workers=2)
+    assert run_batch_command(args, lambda text: None, runner=fake_runner) == 1
+    after = _statuses(out)
+    assert after == {
         "broken.c3d": "failed",
+        **{f"{k}.c3d": "skipped" if before.get(f"{k}.c3d") else "done" for k in "abcde"},
     }
-    assert [p.parts[-2:] for p in sorted(out.glob("*/trajectories.csv"))] == [
-        ("a", "trajectories.csv"),
-        ("b", "trajectories.csv"),
-        ("c", "trajectories.csv"),
-    ]
+    assert {p.parts[-2] for p in out.glob("*/trajectories.csv")} == set("abcde")
+    assert (out / "b" / "trajectories.csv").read_text() == (trials / "b.c3d").read_text()
     assert _hidden(out) == []
 
 
@@ -363,8 +376,6 @@ def test_dask_missing_names_the_extra(tmp_path: Path, monkeypatch: pytest.Monkey
 def test_cli_batch_reports_a_broken_file(
     tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from crowdmocap.cli import main
-
     broken = tmp_path / "broken.c3d"
     broken.write_bytes(rng.integers(0, 256, 256, dtype=np.uint8).tobytes())
     out = tmp_path / "out"
@@ -393,7 +404,8 @@ def _pipeline_missing() -> str | None:
     return None
 
 
-def test_real_pipeline(tmp_path: Path) -> None:
+def test_real_pipeline(tmp_path: Path, rng: np.random.Generator) -> None:
+    """The acceptance scenario on the real command: a good trial and a broken one."""
     missing = _pipeline_missing()
     if missing:
         pytest.skip(f"the pipeline does not run end to end yet: {missing}")
@@ -401,16 +413,24 @@ def test_real_pipeline(tmp_path: Path) -> None:
 
     scene = SceneOptions(n_participants=4, duration_s=6.0, n_static_ghosts=1)
     trial = simulate_trial(scene, rng=np.random.default_rng(7))
-    source = tmp_path / "in" / "small.c3d"
-    source.parent.mkdir()
-    write_trial(trial, source)
+    trials = tmp_path / "in"
+    trials.mkdir()
+    write_trial(trial, trials / "small.c3d")
+    (trials / "broken.c3d").write_bytes(rng.integers(0, 256, 300, dtype=np.uint8).tobytes())
     out = tmp_path / "out"
-    rows = run_batch([source], out, config=Config(participants=4), report=False)
-    assert [(r.status, r.message) for r in rows] == [("done", "")]
+    command = ["batch", str(trials / "*.c3d"), "--out", str(out), "--no-report", "-q"]
+    assert main(command) == 1
+    rows = _rows(out)
+    assert {k: r["status"] for k, r in rows.items()} == {
+        "small.c3d": "done",
+        "broken.c3d": "failed",
+    }
+    assert rows["small.c3d"]["message"] == ""
     written = {p.name for p in (out / "small").iterdir()}
     assert {"trajectories.csv", "markers.csv", "alignment.json", "summary.json"} <= written
-    rows = run_batch([source], out, config=Config(participants=4), report=False)
-    assert [r.status for r in rows] == ["skipped"]
+    assert sorted(p.name for p in out.iterdir()) == ["batch.csv", "small"]
+    assert main(command) == 1
+    assert _statuses(out) == {"small.c3d": "skipped", "broken.c3d": "failed"}
 
 
 def test_bad_scheduler_address_is_one_clear_error(tmp_path: Path) -> None:
@@ -418,3 +438,24 @@ def test_bad_scheduler_address_is_one_clear_error(tmp_path: Path) -> None:
     source = _trial(tmp_path / "t.c3d")
     with pytest.raises(ConfigError, match="Could not connect to the Dask scheduler"):
         run_batch([source], tmp_path / "out", config=Config(), scheduler="nonsense:::")
+
+
+def test_config_file_and_method_reach_the_runner(tmp_path: Path) -> None:
+    source = _trial(tmp_path / "t.c3d")
+    settings = tmp_path / "settings.toml"
+    settings.write_text('method = "paper"\n')
+    out = tmp_path / "out"
+    args = _args([source], out, config=str(settings))
+    assert run_batch_command(args, lambda text: None, runner=fake_runner) == 0
+    assert json.loads((out / "t" / "summary.json").read_text()) == {"method": "paper"}
+    # --method paper starts from Config.paper(): another configuration, then skipped
+    args = _args([source], out, method="paper")
+    assert run_batch_command(args, lambda text: None, runner=fake_runner) == 0
+    assert _statuses(out) == {"t.c3d": "done"}
+    assert run_batch_command(args, lambda text: None, runner=fake_runner) == 0
+    assert _statuses(out) == {"t.c3d": "skipped"}
+    assert run_batch_command(_args([source], out), lambda text: None, runner=fake_runner) == 0
+    assert _statuses(out) == {"t.c3d": "done"}
+    settings.write_text("unknown_key = 1\n")
+    with pytest.raises(ConfigError, match="unknown_key"):
+        run_batch_command(_args([source], out, config=str(settings)), print, runner=fake_runner)

@@ -28,13 +28,13 @@ def test_toml_is_read_into_typed_options(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
     path.write_text(
         'markers = ["A", "B", "C", "D"]\n[lane]\nshape = "circle"\nradius = 2\n'
-        "[estimation]\nn_coefficients = [3, 3, 2]\n"
+        "[estimation]\nn_coefficients = [2, 2, 2]\n"
     )
     config = load_config(path)
     assert config.markers == ("A", "B", "C", "D")
     assert config.lane.radius == 2.0
     assert isinstance(config.lane.radius, float)
-    assert config.estimation.n_coefficients == (3, 3, 2)
+    assert config.estimation.n_coefficients == (2, 2, 2)
     assert config.estimation.t0_s == 0.1  # untouched keys keep their default
 
 
@@ -48,7 +48,7 @@ def test_unknown_key_is_rejected_with_its_name(tmp_path: Path) -> None:
 def test_wrong_type_is_rejected(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
     path.write_text('[labeling]\nlink_max_gap_s = "long"\n')
-    with pytest.raises(ConfigError, match="labeling.link_max_gap_s to be a number"):
+    with pytest.raises(ConfigError, match=r"labeling\.link_max_gap_s to be a number"):
         load_config(path)
 
 

@@ -56,3 +56,24 @@ def test_labeling_refuses_two_fragments_on_one_marker() -> None:
     )
     with pytest.raises(InvalidDataError, match="Two fragments hold marker H"):
         lab.marker_set()
+
+
+def test_labeling_accepts_one_marker_over_several_fragments_of_others() -> None:
+    """A long fragment of one participant must not make another's fragments clash."""
+    dense = np.full((10, 3, 3), np.nan)
+    dense[:, 0] = 1.0  # P1:H on every frame
+    dense[0:4, 1] = 2.0  # P2:H, first piece
+    dense[5:9, 2] = 3.0  # P2:H, second piece (another point)
+    cap = Capture.from_dense(dense, ["a", "b", "c"], 10.0)
+    lab = Labeling(
+        cap,
+        ("P1", "P2"),
+        ("H", "L", "R", "N"),
+        participant=np.array([0, 1, 1]),
+        marker=np.array([0, 0, 0]),
+        status=np.full(3, STATUS_LABELED),
+    )
+    positions = lab.marker_set().positions
+    assert np.isnan(positions[4, 1, 0]).all()
+    assert positions[6, 1, 0, 0] == 3.0
+    assert positions[9, 0, 0, 0] == 1.0

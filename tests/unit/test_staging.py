@@ -19,17 +19,27 @@ def test_new_folder_appears_only_when_complete(tmp_path: Path) -> None:
 
 def test_failure_leaves_nothing_behind(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    with pytest.raises(RuntimeError, match="boom"), staged_output(out) as staging:
-        (staging / "a.csv").write_text("x")
-        raise RuntimeError("boom")
+
+    def fail() -> None:
+        with staged_output(out) as staging:
+            (staging / "a.csv").write_text("x")
+            raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError, match="boom"):
+        fail()
     assert list(tmp_path.iterdir()) == []
 
 
 def test_interrupt_leaves_nothing_behind(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    with pytest.raises(KeyboardInterrupt), staged_output(out) as staging:
-        (staging / "a.csv").write_text("x")
-        raise KeyboardInterrupt
+
+    def interrupt() -> None:
+        with staged_output(out) as staging:
+            (staging / "a.csv").write_text("x")
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        interrupt()
     assert list(tmp_path.iterdir()) == []
 
 

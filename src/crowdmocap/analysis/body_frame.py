@@ -72,7 +72,8 @@ def walking_frame_skeletons(
     if direction not in (1, -1):
         raise InvalidDataError(f"Expected direction +1 or -1, but got {direction}.")
     n_frames = marker_set.n_frames
-    frames = np.unique(np.linspace(0, max(n_frames - 1, 0), min(n_frames, max_frames)).astype(int))
+    # Evenly spaced, strictly increasing (spacing >= 1) frame indices.
+    frames = np.linspace(0, max(n_frames - 1, 0), min(n_frames, max_frames)).astype(np.int64)
     positions = marker_set.positions[frames] if n_frames else marker_set.positions
     complete = np.asarray(np.isfinite(positions[..., 0]).all(axis=2), dtype=bool)
     centre = positions.mean(axis=2)  # NaN unless complete

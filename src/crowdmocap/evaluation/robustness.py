@@ -119,7 +119,7 @@ class RobustnessOptions:
     def quick(cls, **changes: object) -> RobustnessOptions:
         """The same range with fewer cells and 3 replicates (under two minutes)."""
         base: dict[str, object] = {
-            "loss_shares": (0.05, 0.3, 0.6, 0.9),
+            "loss_shares": (0.05, 0.25, 0.5, 0.7, 0.9),
             "mean_losses_s": (0.1, 0.5, 2.0),
             "n_replicates": 3,
             "n_participants": 8,

@@ -42,7 +42,7 @@ def _moving_samples(capture: Capture) -> IntArray:
 
 
 def align_capture_details(
-    capture: Capture, *, options: LaneOptions
+    capture: Capture, *, options: LaneOptions, groups: IntArray | None = None
 ) -> tuple[Alignment, FloorFit, LaneFit]:
     """Level the floor, then fit the lane in the levelled frame.
 
@@ -55,6 +55,9 @@ def align_capture_details(
         The capture in metres, input frame.
     options
         Floor and lane options.
+    groups
+        Optional ``(n_fragments,)`` id of the marker each fragment holds (-1: unknown),
+        e.g. after labeling; see :func:`~crowdmocap.geometry.floor.fit_floor_details`.
 
     Returns
     -------
@@ -64,7 +67,7 @@ def align_capture_details(
     floor, lane_fit
         The two fits, for the report.
     """
-    floor = fit_floor_details(capture, options=options)
+    floor = fit_floor_details(capture, options=options, groups=groups)
     moving = _moving_samples(capture)
     limit = min(moving.size, options.max_samples, LANE_POINTS)
     rows = moving[np.linspace(0, moving.size - 1, limit).astype(np.int64)]
@@ -73,12 +76,14 @@ def align_capture_details(
     return floor.alignment.compose(lane_fit.alignment), floor, lane_fit
 
 
-def align_capture(capture: Capture, *, options: LaneOptions) -> tuple[Alignment, Lane]:
+def align_capture(
+    capture: Capture, *, options: LaneOptions, groups: IntArray | None = None
+) -> tuple[Alignment, Lane]:
     """Return the input-to-lane-frame transform and the lane of a capture.
 
     ``alignment.apply(capture.samples)`` gives lane-frame coordinates: z up, ``z = 0``
     on the floor (see ``LaneOptions.floor_height``), origin at the lane centre, an
     oval's straights parallel to x. See :func:`align_capture_details`.
     """
-    alignment, _, lane_fit = align_capture_details(capture, options=options)
+    alignment, _, lane_fit = align_capture_details(capture, options=options, groups=groups)
     return alignment, lane_fit.lane

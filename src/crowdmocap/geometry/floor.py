@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.data import Capture
-from crowdmocap.errors import EstimationError
+from crowdmocap.errors import EstimationError, InvalidDataError
 from crowdmocap.geometry.lane import Alignment
 from crowdmocap.geometry.options import LaneOptions
 
@@ -73,7 +73,8 @@ class FloorFit:
     n_samples
         Samples used.
     n_fragments
-        Fragments used (robust method; fragments of one sample carry no information).
+        Sets of samples given their own height (robust method: fragments, cut at
+        height jumps, or groups); the number of fragments for the regression.
     """
 
     alignment: Alignment
@@ -155,7 +156,7 @@ def _fixed_effects_slopes(
         return values - np.repeat(means, counts)
 
     for iteration in range(max_iterations):
-        total = np.bincount(group, weight, n_groups)
+        total = np.asarray(np.bincount(group, weight, n_groups), dtype=np.float64)
         total[total <= 0] = 1.0
         xt, yt, zt = demean(x, total), demean(y, total), demean(z, total)
         wx, wy = weight * xt, weight * yt
@@ -211,7 +212,42 @@ def _floor_offset(heights: FloatArray, options: LaneOptions) -> tuple[float, str
     return options.head_height - head_level, "head"
 
 
-def fit_floor_details(capture: Capture, *, options: LaneOptions) -> FloorFit:
+def _height_groups(
+    fragment: IntArray, z: FloatArray, groups: IntArray | None, n_fragments: int
+) -> IntArray:
+    """Number the sets of samples that share one height, ``0..n-1``.
+
+    A run is a piece of a fragment between height jumps (a fragment that switches to
+    another marker is cut where its height steps by more than ``_HEIGHT_JUMP_M``).
+    Without ``groups`` every run has its own height. With ``groups`` (one id per
+    fragment, -1 for none), the first run of every fragment of a group shares the
+    group's height; the other runs keep their own.
+    """
+    same_fragment = fragment[1:] == fragment[:-1]
+    jump = np.abs(np.diff(z)) > _HEIGHT_JUMP_M
+    run = np.concatenate(([0], np.cumsum(~same_fragment | jump))).astype(np.int64)
+    if groups is None:
+        return run
+    groups = np.asarray(groups, dtype=np.int64)
+    if groups.shape != (n_fragments,):
+        raise InvalidDataError(
+            f"Expected groups of shape ({n_fragments},) (one per fragment), but got "
+            f"{groups.shape}.",
+            hint="pass one group id per fragment of the capture, -1 for none",
+        )
+    # The first run of a fragment is the one with no jump before it in that fragment.
+    first_in_fragment = np.concatenate(([True], ~same_fragment))
+    jumps_so_far = np.cumsum(np.concatenate(([False], jump & same_fragment)))
+    jumps_at_start = np.maximum.accumulate(np.where(first_in_fragment, jumps_so_far, 0))
+    in_first_run = jumps_so_far == jumps_at_start
+    shared = in_first_run & (groups[fragment] >= 0)
+    key = np.where(shared, groups[fragment], int(groups.max(initial=-1)) + 1 + run)
+    return np.unique(key, return_inverse=True)[1].astype(np.int64)
+
+
+def fit_floor_details(
+    capture: Capture, *, options: LaneOptions, groups: IntArray | None = None
+) -> FloorFit:
     """Level the floor of a capture and say how.
 
     Parameters
@@ -221,6 +257,12 @@ def fit_floor_details(capture: Capture, *, options: LaneOptions) -> FloorFit:
     options
         ``options.floor`` picks the method, ``options.floor_height`` the ``z = 0`` rule,
         ``options.max_samples`` the subsample size.
+    groups
+        Optional ``(n_fragments,)`` id per fragment of fragments known to hold the same
+        marker (after labeling: ``participant * n_markers + marker``; -1 for none). The
+        fragments of a group then share one height, which lets a marker's fragments
+        all around the lane level the floor even when each fragment travels little (a
+        jam). Default: every fragment has its own height.
 
     Returns
     -------
@@ -257,16 +299,14 @@ def fit_floor_details(capture: Capture, *, options: LaneOptions) -> FloorFit:
                 hint='set lane.floor = "regression"',
             )
         kept, kept_xyz = fragment[keep], xyz[keep]
-        # A new group where the fragment changes or its height jumps (a fragment that
-        # switches to another marker): each group keeps one height.
-        jump = np.abs(np.diff(kept_xyz[:, 2])) > _HEIGHT_JUMP_M
-        new_group = (kept[1:] != kept[:-1]) | jump
-        group = np.concatenate(([0], np.cumsum(new_group))).astype(np.int64)
-        a, b, scale = _fixed_effects_slopes(kept_xyz, group)
+        group = _height_groups(kept, kept_xyz[:, 2], groups, capture.n_fragments)
+        order = np.argsort(group, kind="stable")
+        a, b, scale = _fixed_effects_slopes(kept_xyz[order], group[order])
         n_fragments = int(group.max()) + 1
     normal = np.array([-a, -b, 1.0]) / np.sqrt(1.0 + a * a + b * b)
     rotation = rotation_to_vertical(normal)
-    heights = np.asarray(capture.samples[rows], dtype=np.float64) @ normal
+    sampled = np.asarray(capture.samples[rows], dtype=np.float64)
+    heights = sampled[:, 0] * normal[0] + sampled[:, 1] * normal[1] + sampled[:, 2] * normal[2]
     offset, rule = _floor_offset(heights, options)
     alignment = Alignment(rotation, np.array([0.0, 0.0, offset]))
     tilt = float(np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0))))
@@ -283,10 +323,12 @@ def fit_floor_details(capture: Capture, *, options: LaneOptions) -> FloorFit:
     )
 
 
-def fit_floor(capture: Capture, *, options: LaneOptions) -> Alignment:
+def fit_floor(
+    capture: Capture, *, options: LaneOptions, groups: IntArray | None = None
+) -> Alignment:
     """Return the rotation that levels the floor and puts it at ``z = 0``.
 
     See :func:`fit_floor_details` for the parameters; this returns only its
     ``alignment`` (rotation plus vertical translation, no horizontal translation).
     """
-    return fit_floor_details(capture, options=options).alignment
+    return fit_floor_details(capture, options=options, groups=groups).alignment

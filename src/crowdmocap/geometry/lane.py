@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from crowdmocap.errors import InvalidDataError
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
@@ -277,7 +278,7 @@ class OvalLane(Lane):
         s = np.where(s >= length, s - length, s)
         return s, d
 
-    def _pieces(self, s: FloatArray) -> tuple[FloatArray, ...]:
+    def _pieces(self, s: FloatArray) -> tuple[FloatArray, BoolArray, BoolArray, BoolArray]:
         """Wrapped ``s`` and masks of the four pieces (right arc, top, left arc, bottom)."""
         s = np.mod(np.asarray(s, dtype=np.float64), self.length)
         s1, s2, s3, s4 = self._breaks()
@@ -286,7 +287,7 @@ class OvalLane(Lane):
         left_arc = (s >= s2) & (s < s3)
         return s, right, top, left_arc
 
-    def _phi(self, s: FloatArray, right: FloatArray) -> FloatArray:
+    def _phi(self, s: FloatArray, right: BoolArray) -> FloatArray:
         """Angle of a point on either half circle about that half circle's centre."""
         _, s2, _, s4 = self._breaks()
         phi_right = np.where(s >= s4, s - self.length, s) / self.radius

@@ -41,7 +41,7 @@ _MIN_SPREAD_M = 0.1
 #: Smallest distance from the centre line at which points are trimmed, metres.
 _TRIM_MIN_M = 0.3
 #: Points used by the lane fit (centre precision about 1 mm), and by its multi-start.
-LANE_POINTS = 50_000
+LANE_POINTS = 30_000
 _COARSE_POINTS = 5_000
 
 
@@ -199,7 +199,7 @@ def _solve(
             break
         moved = np.max(np.abs(trial - params))
         params, cost = trial, trial_cost
-        if moved < 1e-7:
+        if moved < 1e-6:
             break
     return params
 
@@ -320,7 +320,7 @@ def fit_lane_details(xy: FloatArray, *, options: LaneOptions) -> LaneFit:
     ----------
     xy
         ``(n, 2)`` horizontal positions in metres in the levelled frame (NaN rows are
-        dropped); at most 50,000 (or ``options.max_samples``) evenly spaced rows are
+        dropped); at most 30,000 (or ``options.max_samples``) evenly spaced rows are
         used.
     options
         ``shape``, and ``center`` / ``radius`` / ``straight_length`` when known (they

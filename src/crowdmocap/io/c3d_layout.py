@@ -462,10 +462,13 @@ def parse_layout(buffer: bytes, file_size: int, *, path: str | None = None) -> C
             n_frames = count
     if frame_bytes and n_frames * frame_bytes > available_bytes:
         held = available_bytes // frame_bytes
-        # Writers that declare more frames than they store still end on a whole frame or
-        # pad the file to whole blocks; a file cut anywhere else is truncated.
+        # Writers that declare more frames than they store either stop right after a
+        # whole frame without padding (Optotrak) or store one frame less and pad to a
+        # whole block (Dance.c3d); a file cut anywhere else, or at a block boundary, is
+        # truncated.
         whole = held > 0 and (
-            available_bytes % frame_bytes == 0 or (held == n_frames - 1 and file_size % BLOCK == 0)
+            (available_bytes % frame_bytes == 0 and file_size % BLOCK != 0)
+            or (held == n_frames - 1 and file_size % BLOCK == 0)
         )
         if not whole:
             raise _fail(

@@ -97,8 +97,8 @@ def read_c3d_layout(path: str | os.PathLike[str]) -> C3DLayout:
 
 def _chunks(
     handle: object, layout: C3DLayout, frames_per_chunk: int
-) -> Iterator[tuple[int, NDArray[np.bool_], NDArray[Any]]]:
-    """Yield ``(first frame, valid mask (k, n), xyz (k, n, 3) in file units)`` chunks."""
+) -> Iterator[tuple[int, NDArray[Any]]]:
+    """Yield ``(first frame, words (k, n_points, 4))`` chunks, decoded but not copied."""
     n, k_max = layout.n_points, frames_per_chunk
     frame_bytes, word = layout.frame_bytes, layout.word_bytes
     buffer = bytearray(k_max * frame_bytes)
@@ -114,8 +114,8 @@ def _chunks(
                 f"Expected {layout.n_frames} frames, but the file ends in frame {frame + 1}",
                 hint="the file is truncated; copy the complete file again",
             )
-        raw = np.frombuffer(buffer, dtype=np.uint8, count=k * frame_bytes)
         if layout.processor == PROCESSOR_DEC and layout.is_float:
+            raw = np.frombuffer(buffer, dtype=np.uint8, count=k * frame_bytes)
             points = raw.reshape(k, frame_bytes)[:, : layout.point_bytes]
             values: NDArray[Any] = decode_dec_float(np.ascontiguousarray(points)).reshape(k, n, 4)
         else:
@@ -128,14 +128,37 @@ def _chunks(
                 offset=0,
                 strides=(frame_bytes, 4 * word, word),
             )
-        xyz = values[..., :3]
-        residual = values[..., 3]
-        with np.errstate(invalid="ignore"):
-            valid = (residual >= 0) & (xyz != 0).any(axis=-1)
-            if layout.is_float:
-                valid &= np.isfinite(xyz).all(axis=-1)
-        yield frame, valid, xyz
+        yield frame, values
         frame += k
+
+
+def _valid_samples(
+    values: NDArray[Any],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[Any]]:
+    """``(points, frames, xyz)`` of the valid samples of a chunk, point-major.
+
+    The residual word is tested on every sample; coordinates are gathered (with one
+    flat ``take``) and tested only where it is not negative: in a raw trial most
+    samples are missing, so this is the cheap order.
+    """
+    with np.errstate(invalid="ignore"):
+        candidate = values[..., 3] >= 0
+    points, frames = np.nonzero(np.ascontiguousarray(candidate.T))
+    word = values.itemsize
+    flat = (
+        np.ndarray(
+            shape=(values.strides[0] // word * (values.shape[0] - 1) + 4 * values.shape[1],),
+            dtype=values.dtype,
+            buffer=values.base if values.base is not None else values,
+        )
+        if values.size
+        else values.reshape(-1)
+    )
+    first = frames * (values.strides[0] // word) + points * (values.strides[1] // word)
+    xyz = np.take(flat, first[:, None] + np.arange(3))
+    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    keep = ((x != 0) | (y != 0) | (z != 0)) & np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+    return points[keep], frames[keep], xyz[keep]
 
 
 def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Capture:
@@ -174,29 +197,45 @@ def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Captu
     factor = unit_factor(chosen) * layout.scale
     n_frames, n_points = layout.n_frames, layout.n_points
     frames_per_chunk = max(1, min(CHUNK_BYTES // max(layout.frame_bytes, 1), max(n_frames, 1)))
-    mask = np.zeros((n_frames, n_points), dtype=bool)
+    # One pass over the file keeps each chunk's valid samples compactly (in the file's
+    # number type) with their point, frame and the point's count before the chunk; their
+    # place in the point-major fragment blocks is known once every point's count is.
+    parts: list[tuple[NDArray[Any], NDArray[Any], NDArray[Any], NDArray[np.int64]]] = []
+    seen = np.zeros(n_points, dtype=np.int64)
     try:
         with Path(path).open("rb") as handle:
             if n_points and n_frames:
-                for frame, valid, _ in _chunks(handle, layout, frames_per_chunk):
-                    mask[frame : frame + valid.shape[0]] = valid
-            counts = mask.sum(axis=0, dtype=np.int64)
-            base = np.concatenate(([0], np.cumsum(counts)))
-            samples = np.empty((int(base[-1]), 3), dtype=np.float64)
-            if samples.shape[0]:
-                seen = np.zeros(n_points, dtype=np.int64)
-                for _, valid, xyz in _chunks(handle, layout, frames_per_chunk):
-                    rank = np.cumsum(valid, axis=0, dtype=np.int64)
-                    rank += seen - 1
-                    rows, cols = np.nonzero(valid)
-                    dest = base[cols] + rank[rows, cols]
-                    samples[dest] = np.asarray(xyz[rows, cols], dtype=np.float64) * factor
-                    seen += valid.sum(axis=0, dtype=np.int64)
+                for frame, values in _chunks(handle, layout, frames_per_chunk):
+                    points, frames, xyz = _valid_samples(values)
+                    in_chunk = np.bincount(points, minlength=n_points).astype(np.int64)
+                    parts.append(
+                        (frames.astype(np.int32) + np.int32(frame), xyz, seen.copy(), in_chunk)
+                    )
+                    seen += in_chunk
     except InvalidFileError as exc:
         raise InvalidFileError(exc.message, path=name, hint=exc.hint) from exc
     except OSError as exc:
         raise InvalidFileError(f"Cannot read the file: {exc.strerror or exc}", path=name) from exc
-    point, start, offset = _runs(mask)
+    base = np.concatenate(([0], np.cumsum(seen)))
+    n_samples = int(base[-1])
+    samples = np.empty((n_samples, 3), dtype=np.float64)
+    sample_frame = np.empty(n_samples, dtype=np.int64)
+    while parts:
+        frames_abs, xyz, before, in_chunk = parts.pop()
+        first = np.cumsum(in_chunk) - in_chunk
+        dest = np.repeat(base[:-1] + before - first, in_chunk) + np.arange(frames_abs.size)
+        samples[dest] = np.asarray(xyz, dtype=np.float64) * factor
+        sample_frame[dest] = frames_abs
+        del frames_abs, xyz, dest
+    # A fragment starts where a point's block starts or a frame is skipped.
+    new = np.ones(n_samples, dtype=bool)
+    np.not_equal(sample_frame[1:], sample_frame[:-1] + 1, out=new[1:])
+    new[base[:-1][seen > 0]] = True
+    starts = np.flatnonzero(new)
+    point = np.searchsorted(base, starts, side="right") - 1
+    start = sample_frame[starts]
+    offset = np.concatenate((starts, [n_samples])).astype(np.int64)
+    del sample_frame, new
     software = layout.text("MANUFACTURER:SOFTWARE") or layout.text("MANUFACTURER:COMPANY")
     return Capture(
         frame_rate=layout.frame_rate,
@@ -211,17 +250,3 @@ def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Captu
         software=software,
         source=name,
     )
-
-
-def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], ...]:
-    """Fragments (point, start, offset) of a ``(n_frames, n_points)`` validity mask."""
-    n_frames, n_points = mask.shape
-    padded = np.zeros((n_points, n_frames + 2), dtype=np.int8)
-    padded[:, 1:-1] = mask.T
-    change = np.diff(padded, axis=1)
-    del padded
-    point, start = np.nonzero(change == 1)
-    _, stop = np.nonzero(change == -1)
-    lengths = stop - start
-    offset = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
-    return point.astype(np.int64), start.astype(np.int64), offset

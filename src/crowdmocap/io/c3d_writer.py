@@ -127,6 +127,11 @@ def write_c3d(
             hint="give one label per point",
         )
     n_frames, n_points = capture.n_frames, capture.n_points
+    if n_points > 65535:
+        raise InvalidDataError(
+            f"Expected at most 65535 points in a C3D file, but got {n_points}.",
+            hint="split the capture into several files",
+        )
     first = int(capture.first_frame)
     if not 0 <= first <= 65535:
         raise InvalidDataError(f"Expected a first frame in 0..65535, but got {first}.")

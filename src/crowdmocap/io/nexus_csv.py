@@ -123,7 +123,7 @@ def read_nexus_csv(path: str | os.PathLike[str], *, units: str | None = None) ->
             rate,
             first_frame=first,
             units=chosen,
-            software="Vicon Nexus",
+            software=None,
             source=name,
         )
     except InvalidDataError as exc:

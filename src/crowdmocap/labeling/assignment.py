@@ -291,7 +291,10 @@ def absorb_leftovers(
         frames, s_c = frames[sub], s_c[sub]
         overlap = ptracks.measured[frames].mean(axis=0)
         diff = np.abs(circular_difference(s_c[:, None], ptracks.s[frames], period))
-        cost = np.nanmean(np.where(np.isfinite(diff), diff, np.nan), axis=0)
+        finite = np.isfinite(diff)
+        count = finite.sum(axis=0)
+        cost = np.where(finite, diff, 0.0).sum(axis=0) / np.maximum(count, 1)
+        cost = np.where(count > 0, cost, np.inf)
         cost = np.where((overlap <= max_overlap) & np.isfinite(cost), cost, np.inf)
         order = np.argsort(cost)
         best = int(order[0])

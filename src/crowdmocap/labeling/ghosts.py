@@ -117,12 +117,6 @@ def static_reflections(
         if tracks.count[rows].max() > 1:
             continue
         s = tracks.s[rows]
-        travel = np.abs(np.diff(s)).sum()
-        if (
-            travel / duration[g] > options.static_speed_m_per_s + 0.1
-            and abs(s[-1] - s[0]) / duration[g] > options.static_speed_m_per_s
-        ):
-            continue
         if abs(s[-1] - s[0]) / duration[g] > options.static_speed_m_per_s:
             continue
         t = (tracks.start[g] + np.arange(s.size)) / frame_rate

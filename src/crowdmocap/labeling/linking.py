@@ -80,9 +80,11 @@ def _candidate_pairs(
     order = np.argsort(start, kind="stable")
     sorted_start = start[order]
     lo = np.searchsorted(sorted_start, stop - round(options.link_overlap_s * frame_rate))
-    hi = np.searchsorted(
-        sorted_start, stop + round(options.link_search_gap_s * frame_rate), side="right"
+    # The paper bridges gaps under link_max_gap_s only; the flow predictor goes further.
+    longest = (
+        options.link_max_gap_s if options.link_predictor == "linear" else options.link_search_gap_s
     )
+    hi = np.searchsorted(sorted_start, stop + round(longest * frame_rate), side="right")
     n = np.maximum(hi - lo, 0)
     a = np.repeat(np.arange(keep.size), n)
     pos = np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])), n) + np.arange(int(n.sum()))
@@ -184,27 +186,6 @@ def _match(
     return match[before] == after
 
 
-def _runner_up(key: IntArray, cost: FloatArray) -> FloatArray:
-    """Best cost among the other rows sharing each row's key (inf when alone)."""
-    out = np.full(key.size, np.inf)
-    if key.size == 0:
-        return out
-    order = np.lexsort((cost, key))
-    ks, cs = key[order], cost[order]
-    first = np.r_[True, ks[1:] != ks[:-1]]
-    grp = np.cumsum(first) - 1
-    idx_first = np.flatnonzero(first)
-    best = cs[idx_first]
-    second = np.full(best.size, np.inf)
-    nxt = idx_first + 1
-    has = nxt < ks.size
-    same = np.zeros(best.size, dtype=bool)
-    same[has] = ks[nxt[has]] == ks[idx_first[has]]
-    second[same] = cs[nxt[same]]
-    out[order] = np.where(first, second[grp], best[grp])
-    return out
-
-
 def link_groups(
     tracks: GroupTracks,
     keep: IntArray,
@@ -247,17 +228,11 @@ def link_groups(
     cand = score_candidates(tracks, keep, flow, frame_rate, options, gate_scale=gate_scale)
     n = tracks.n_groups
     chosen = _match(n, cand.before, cand.after, cand.cost, cost0)
-    best_other = np.minimum(_runner_up(cand.before, cand.cost), _runner_up(cand.after, cand.cost))
-    links = []
     nxt = np.full(n, -1, dtype=np.int64)
     prv = np.full(n, -1, dtype=np.int64)
-    for row in np.flatnonzero(chosen).tolist():
-        nxt[cand.before[row]] = cand.after[row]
-        prv[cand.after[row]] = cand.before[row]
-        ru = best_other[row]
-        links.append(
-            (cand.before[row], cand.after[row], cand.cost[row], ru if np.isfinite(ru) else np.nan)
-        )
+    rows = np.flatnonzero(chosen)
+    nxt[cand.before[rows]] = cand.after[rows]
+    prv[cand.after[rows]] = cand.before[rows]
     chain = np.full(n, -1, dtype=np.int64)
     n_chains = 0
     heads = keep[prv[keep] < 0]
@@ -267,8 +242,24 @@ def link_groups(
             chain[g] = n_chains
             g = int(nxt[g])
         n_chains += 1
+    # Runner-up of each link: the best candidate sharing its end or its start that
+    # would have joined two different chains (another participant).
+    other = np.where(chain[cand.before] != chain[cand.after], cand.cost, np.inf)
+    best_end = np.full(n, np.inf)
+    best_start = np.full(n, np.inf)
+    np.minimum.at(best_end, cand.before, other)
+    np.minimum.at(best_start, cand.after, other)
+    runner = np.minimum(best_end[cand.before[rows]], best_start[cand.after[rows]])
+    links = np.column_stack(
+        (
+            cand.before[rows],
+            cand.after[rows],
+            cand.cost[rows],
+            np.where(np.isfinite(runner), runner, np.nan),
+        )
+    ).astype(np.float64)
     chain, n_chains = _apply_pairs(chain, n_chains, forced, forbidden, tracks)
-    return Linking(chain, n_chains, np.array(links, dtype=np.float64).reshape(-1, 4), cand, cost0)
+    return Linking(chain, n_chains, links.reshape(-1, 4), cand, cost0)
 
 
 def _apply_pairs(
@@ -298,36 +289,52 @@ def _apply_pairs(
 
 
 def estimate_participant_count(
-    tracks: GroupTracks, chain: IntArray, n_chains: int, n_frames: int
+    positions: FloatArray,
+    period: float,
+    *,
+    merge_distance_m: float = 0.2,
 ) -> tuple[int, dict[str, object]]:
     """Estimate the number of participants from the chains alive at each frame.
 
-    A chain is alive from its first to its last frame (gaps it bridges included).
-    Missed links do not inflate this count (the pieces of one participant are never
-    alive together); the estimate is the count held on the most frames.
+    Parameters
+    ----------
+    positions
+        ``(n_frames, n_chains)`` centre of each chain along the lane, NaN outside the
+        chain's life (its first to last frame, the gaps it bridges included).
+    period
+        Lane length.
+    merge_distance_m
+        Chains closer than this along the lane on a frame count as one walker (two
+        pieces of one participant that were not linked).
 
     Returns
     -------
     count, info
-        The estimate and how it was found.
+        The count held on the most frames, and how it was found. Missed links do not
+        inflate it (the pieces of one walker are never alive together, or are close).
     """
-    if n_chains == 0:
+    n_frames = positions.shape[0]
+    if positions.size == 0 or n_frames == 0:
         return 0, {"method": "no track found"}
-    first = np.full(n_chains, np.iinfo(np.int64).max)
-    last = np.zeros(n_chains, dtype=np.int64)
-    member = chain >= 0
-    np.minimum.at(first, chain[member], tracks.start[member])
-    np.maximum.at(last, chain[member], tracks.stop[member])
-    delta = np.zeros(n_frames + 1, dtype=np.int64)
-    np.add.at(delta, first, 1)
-    np.add.at(delta, last, -1)
-    alive = np.cumsum(delta)[:n_frames]
-    values, counts = np.unique(alive, return_counts=True)
+    wrapped = np.sort(np.mod(positions, period), axis=1)  # NaN sorted last
+    alive = np.isfinite(wrapped).sum(axis=1)
+    gaps = np.diff(wrapped, axis=1)
+    close = np.nan_to_num(gaps, nan=np.inf) < merge_distance_m
+    # Across s = 0: last alive value to the first one.
+    idx_last = np.maximum(alive - 1, 0)
+    last = wrapped[np.arange(n_frames), idx_last]
+    around = (wrapped[:, 0] + period - last) < merge_distance_m
+    distinct = alive - close.sum(axis=1) - (around & (alive > 1))
+    distinct = np.maximum(distinct, np.minimum(alive, 1))
+    values, counts = np.unique(distinct, return_counts=True)
     estimate = int(values[np.argmax(counts)])
     share = {int(v): round(float(c) / n_frames, 4) for v, c in zip(values, counts, strict=True)}
     info: dict[str, object] = {
-        "method": "most frequent number of linked tracks alive at one frame",
+        "method": (
+            "most frequent number of distinct linked tracks alive at one frame "
+            f"(tracks closer than {merge_distance_m} m along the lane count once)"
+        ),
         "share_of_frames_by_count": share,
-        "max_alive": int(alive.max()),
+        "max_alive": int(distinct.max()),
     }
     return estimate, info

@@ -101,15 +101,16 @@ def _smooth_columns(values: FloatArray, weight: FloatArray, half: int) -> FloatA
 
 
 def _direction(ptracks: ParticipantTracks, frame_rate: float) -> FloatArray:
+    """+1 for participants whose centre moves to increasing s (most of the time)."""
     s = ptracks.s
     step = max(1, round(0.5 * frame_rate))
-    ds = s[step:] - s[:-step]
-    with np.errstate(invalid="ignore"):
-        med = np.nanmedian(np.where(np.isfinite(ds), ds, np.nan), axis=0) if ds.size else None
-    if med is None:
+    if s.shape[0] <= step:
         return np.ones(s.shape[1])
-    med = np.nan_to_num(med, nan=1.0)
-    return np.where(med >= 0, 1.0, -1.0)
+    ds = s[step:] - s[:-step]
+    finite = np.isfinite(ds)
+    forward = (finite & (ds > 0)).sum(axis=0)
+    backward = (finite & (ds < 0)).sum(axis=0)
+    return np.where(forward >= backward, 1.0, -1.0)
 
 
 def name_markers(
@@ -119,8 +120,9 @@ def name_markers(
     ptracks: ParticipantTracks,
     options: LabelingOptions,
     *,
-    n_iterations: int = 4,
+    n_iterations: int = 3,
     n_roles: int = 4,
+    force: np.ndarray | None = None,
 ) -> Naming:
     """Name the markers of every participant.
 
@@ -140,6 +142,9 @@ def name_markers(
         Rounds of (centre, roles, template) refinement.
     n_roles
         Number of marker roles (4: H, L, R, N).
+    force
+        ``(n_fragments,)`` True for fragments that take a role even when they fit none
+        well (fragments placed by the user's overrides).
     """
     n_frag = capture.n_fragments
     n_p = ptracks.n_participants
@@ -151,6 +156,7 @@ def name_markers(
     template = np.zeros((n_p, n_roles, 3))
     template[:, :, :2] = INITIAL_TEMPLATE[:n_roles]
     misfit = np.zeros(n_frag, dtype=bool)
+    keep_anyway = np.zeros(n_frag, dtype=bool) if force is None else np.asarray(force, bool)
     assigned = np.flatnonzero(participant >= 0)
     if assigned.size == 0 or n_p == 0:
         return Naming(marker, cost_out, conflict, misfit, template, direction)
@@ -184,31 +190,44 @@ def name_markers(
     lengths = capture.fragment_length
     starts = capture.fragment_start
     stops = capture.fragment_stop
+    key = frame_row * n_p + p_row
+    w = np.maximum(np.bincount(frag_of_row, minlength=n_frag).astype(np.float64), 1)
+    zr = z_row - z_base
+    # Per-fragment moments of the height (does not change between rounds).
+    m_z = np.bincount(frag_of_row, zr, minlength=n_frag) / w
+    q_z = np.bincount(frag_of_row, zr * zr, minlength=n_frag) / w
+    # Template medians are taken on a thinned set of rows (every ``thin``-th).
+    thin = max(1, rows.size // 200000)
     for iteration in range(n_iterations):
-        key = frame_row * n_p + p_row
         num = np.bincount(key, est * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
         den = np.bincount(key, wgt, minlength=n_frames * n_p).astype(np.float64)
         den = den.reshape(n_frames, n_p)
         centre = _smooth_columns(num / np.maximum(den, 1e-12), den, half)
-        c_row = np.nan_to_num(centre[frame_row, p_row])
+        c_row = np.nan_to_num(centre.ravel()[key])
         lat = -sign * (d_row - c_row)
         num_f = np.bincount(key, est_f * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
         centre_f = _smooth_columns(num_f / np.maximum(den, 1e-12), den, half)
-        fwd = fwd_raw - np.nan_to_num(centre_f[frame_row, p_row])
-        zr = z_row - z_base
-        w = np.maximum(np.bincount(frag_of_row, minlength=n_frag).astype(np.float64), 1)
+        fwd = fwd_raw - np.nan_to_num(centre_f.ravel()[key])
         pf = np.maximum(participant, 0)
         cost = np.zeros((n_frag, n_roles))
-        for dim, x in enumerate((lat, zr, fwd)):
-            m = np.bincount(frag_of_row, x, minlength=n_frag) / w
-            q = np.bincount(frag_of_row, x * x, minlength=n_frag) / w
+        for dim, x in enumerate((lat, None, fwd)):
+            if x is None:
+                m, q = m_z, q_z
+            else:
+                m = np.bincount(frag_of_row, x, minlength=n_frag) / w
+                q = np.bincount(frag_of_row, x * x, minlength=n_frag) / w
             tt = template[pf, :, dim]
             cost += q[:, None] - 2 * tt * m[:, None] + tt**2
         cost = np.maximum(cost, 0.0)
         marker[:] = -1
         conflict[:] = False
         misfit[:] = False
-        limit = options.name_max_misfit_m**2
+        # Long fragments are rarely ghosts: they get a looser misfit limit.
+        limit = np.where(
+            lengths / capture.frame_rate >= options.name_long_fragment_s,
+            (options.name_long_misfit_factor * options.name_max_misfit_m) ** 2,
+            options.name_max_misfit_m**2,
+        )
         if iteration < n_iterations - 1:
             # Refinement rounds: each fragment takes its best role.
             best = np.argmin(cost, axis=1)
@@ -221,11 +240,12 @@ def name_markers(
             # Final round: one fragment per role at a time, longest (well fitting) first.
             occupied = np.zeros((n_p, n_roles, n_frames), dtype=bool)
             best_cost = cost[assigned].min(axis=1)
-            fits = best_cost < limit
-            priority = np.where(fits, lengths[assigned], -1)
+            fits = (best_cost < limit[assigned]) | keep_anyway[assigned]
+            priority = np.where(fits, lengths[assigned], -1).astype(np.float64)
+            priority[keep_anyway[assigned]] = np.inf  # the user's fragments first
             for f in assigned[np.argsort(-priority, kind="stable")].tolist():
                 row = cost[f]
-                if row.min() >= limit:
+                if row.min() >= limit[f] and not keep_anyway[f]:
                     misfit[f] = True
                     continue
                 p = int(participant[f])
@@ -242,7 +262,7 @@ def name_markers(
         good = role_row >= 0
         # Template: median offsets of each role (enough samples only).
         for p in range(n_p):
-            sel = order[bounds[p] : bounds[p + 1]]
+            sel = order[bounds[p] : bounds[p + 1] : thin]
             sel = sel[good[sel]]
             roles_here = role_row[sel]
             for r in range(n_roles):
@@ -251,9 +271,28 @@ def name_markers(
                     template[p, r, 0] = np.median(lat[rr])
                     template[p, r, 1] = np.median(zr[rr])
                     template[p, r, 2] = np.median(fwd[rr])
-        t_row = template[p_row, np.maximum(role_row, 0), 0]
-        est = np.where(good, d_row + sign * t_row, d_row)
-        est_f = np.where(good, fwd_raw - template[p_row, np.maximum(role_row, 0), 2], fwd_raw)
+        if n_roles == 4:
+            # By definition R is the outer (more to the right) of the two right-shoulder
+            # markers: a template that has them the other way round is relabelled.
+            flipped = np.flatnonzero(template[:, 2, 0] > template[:, 3, 0])
+            for p in flipped.tolist():
+                template[p, [2, 3]] = template[p, [3, 2]]
+                mine = participant == p
+                rn = mine & ((marker == 2) | (marker == 3))
+                marker[rn] = 5 - marker[rn]
+            if flipped.size:
+                role_row = marker[frag_of_row]
+            # R and N collapsed onto one another (a local minimum): pull them apart
+            # around their mean, N towards the neck.
+            gap = template[:, 3, 0] - template[:, 2, 0]
+            tight = gap < options.name_min_rn_separation_m
+            mid = 0.5 * (template[tight, 3, 0] + template[tight, 2, 0])
+            half_gap = 0.5 * options.name_rn_reset_separation_m
+            template[tight, 2, 0] = mid - half_gap
+            template[tight, 3, 0] = mid + half_gap
+        flat = p_row * n_roles + np.maximum(role_row, 0)
+        est = np.where(good, d_row + sign * template[:, :, 0].ravel()[flat], d_row)
+        est_f = np.where(good, fwd_raw - template[:, :, 2].ravel()[flat], fwd_raw)
         wgt = good.astype(np.float64) + 1e-3
     return Naming(marker, cost_out, conflict, misfit, template, direction)
 

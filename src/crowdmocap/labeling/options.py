@@ -27,7 +27,8 @@ class LabelingOptions:
     group_max_distance_m
         Grouping: largest distance along the lane while both are seen (paper 0.33 m).
     link_max_gap_s
-        Longest gap bridged by linear extrapolation along the lane (paper 2 s).
+        Longest gap bridged by linear extrapolation along the lane (paper 2 s); used
+        with ``link_predictor="linear"``.
     group_max_span_m
         Grouping: largest 3-D distance between two markers of one participant.
     group_rigid_std_m
@@ -44,7 +45,8 @@ class LabelingOptions:
         ``"flow"`` (default: a gap is bridged by following the crowd's local velocity
         along the lane) or ``"linear"`` (the paper: the group's own velocity).
     link_search_gap_s
-        Longest gap considered by the global assignment, in seconds.
+        Longest gap considered by the global assignment with the flow predictor, in
+        seconds (a participant may be gone for 5 s).
     link_overlap_s
         Longest time two groups of one participant may overlap and still be linked.
     link_gate_m
@@ -82,12 +84,21 @@ class LabelingOptions:
     jump_distance_m
         A fragment whose position changes by more than this between two frames is
         split there (its point jumped to another marker).
+    name_long_fragment_s, name_long_misfit_factor
+        Fragments lasting at least ``name_long_fragment_s`` are rarely ghosts: their
+        misfit limit is ``name_max_misfit_m`` times this factor.
+    review_margin_m
+        A link or an assignment whose runner-up costs less than this more is reported
+        as a decision worth a review.
     name_max_misfit_m
         A fragment farther than this (root mean square) from every marker role of its
         participant's body is a ghost.
     name_centre_window_s
         Half-window (seconds) over which a participant's body centre is averaged when
         naming markers.
+    name_min_rn_separation_m, name_rn_reset_separation_m
+        When a participant's R and N templates come closer laterally than the first,
+        they are set apart by the second (N is 6-8 cm from R towards the neck).
     assign_max_drift_m
         A fragment whose offset along the lane from the participant's centre changes by
         more than this between its first and last sample does not move with them.
@@ -121,8 +132,13 @@ class LabelingOptions:
     lane_half_width_m: float = 0.6
     body_height_range_m: tuple[float, float] = (0.9, 2.3)
     jump_distance_m: float = 0.06
+    review_margin_m: float = 0.05
     name_max_misfit_m: float = 0.1
+    name_long_fragment_s: float = 0.5
+    name_long_misfit_factor: float = 2.0
     name_centre_window_s: float = 0.75
+    name_min_rn_separation_m: float = 0.04
+    name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12
 
     def __post_init__(self) -> None:

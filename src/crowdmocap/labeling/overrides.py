@@ -3,7 +3,7 @@
 Fragments are identified as in ``markers.csv``: the 0-based ``point`` index in the
 file's point list and the fragment's ``first_frame`` (0-based). Example::
 
-    # Force two fragments to be the same participant.
+    # Force two fragments to be the same participant: b joins a's participant.
     [[link]]
     a = { point = 12, first_frame = 340 }
     b = { point = 57, first_frame = 610 }
@@ -13,7 +13,8 @@ file's point list and the fragment's ``first_frame`` (0-based). Example::
     a = { point = 3, first_frame = 0 }
     b = { point = 9, first_frame = 1200 }
 
-    # Give a fragment to a participant (and optionally a marker).
+    # Give a fragment to a participant (and optionally a marker); a fragment of that
+    # participant holding the same marker at the same time becomes unassigned.
     [[assign]]
     point = 21
     first_frame = 95
@@ -26,7 +27,10 @@ file's point list and the fragment's ``first_frame`` (0-based). Example::
     first_frame = 2210
 
 A ``first_frame`` that falls inside a fragment of the point (e.g. after the tool split
-it) designates that fragment. Unknown tables or keys are rejected.
+it) designates that fragment. Unknown tables or keys are rejected. A forbidden pair is
+kept out of one group and one chain; if both still end with one participant, the one
+that fits worse is left out. Participant ids are those of the outputs (``P01``...), so
+overrides are written after a first run and applied on a re-run.
 """
 
 from __future__ import annotations

@@ -162,23 +162,24 @@ def label_capture(
                 out.append((ga, gb))
         return tuple(out)
 
-    # Linking: a global assignment; with a known count, relax until it is reached.
+    # Linking: one global assignment (optionally re-run with wider gates, see options).
     linking = link_groups(
         tracks,
         keep,
         flow,
         rate,
         options,
-        forced=track_pairs(forced),
         forbidden=track_pairs(forbid),
     )
     count_info: dict[str, object]
     if n_participants is None:
-        n_est, count_info = estimate_participant_count(
-            tracks, linking.chain, linking.n_chains, cap.n_frames
+        every_chain = [np.flatnonzero(linking.chain == c) for c in range(linking.n_chains)]
+        alive = build_participant_tracks(
+            tracks, every_chain, flow, rate, cap.n_frames, extrapolate_s=0.0
         )
+        n_est, count_info = estimate_participant_count(alive.s, lane.length)
         target = max(n_est, 1)
-        count_info = {"estimated": True, "n_participants": target, **count_info}
+        count_info = {"estimated": True, "n_participants": n_est, **count_info}
     else:
         target = n_participants
         count_info = {"estimated": False, "n_participants": target, "method": "given"}
@@ -193,7 +194,6 @@ def label_capture(
             options,
             no_link_cost=options.link_no_link_cost_m * scale,
             gate_scale=scale,
-            forced=track_pairs(forced),
             forbidden=track_pairs(forbid),
         )
     chain = linking.chain
@@ -212,7 +212,8 @@ def label_capture(
     n_found = len(members)
     if n_found:
         best_frame = int(np.argmax(np.isfinite(ptracks.s).sum(axis=1)))
-        s_ref = np.mod(np.nan_to_num(ptracks.s[best_frame], nan=np.inf), lane.length)
+        s_best = ptracks.s[best_frame]
+        s_ref = np.where(np.isfinite(s_best), np.mod(np.nan_to_num(s_best), lane.length), np.inf)
         order = np.argsort(s_ref, kind="stable")
     else:
         order = np.zeros(0, dtype=np.int64)
@@ -228,18 +229,24 @@ def label_capture(
     participant = np.where(eligible, assignment.participant, -1)
     participant[static[np.maximum(group, 0)] & (group >= 0)] = -1
     # Forced links / forbidden pairs on the final participants.
+    # A forced link: the second fragment goes to the participant of the first (or the
+    # first to the second's when only the second has one).
     for a, b in forced:
         pa, pb = participant[a], participant[b]
-        if pa < 0 and pb >= 0:
-            participant[a] = pb
-        elif pb < 0 and pa >= 0:
+        if pa >= 0:
             participant[b] = pa
+        elif pb >= 0:
+            participant[a] = pb
+        eligible[a] = eligible[b] = True
     for a, b in forbid:
         if participant[a] >= 0 and participant[a] == participant[b]:
             worse = a if assignment.mean_cost[a] > assignment.mean_cost[b] else b
             participant[worse] = -1
 
-    naming = name_markers(cap, table, participant, ptracks, options)
+    force = np.zeros(n_frag, dtype=bool)
+    for a, b in forced:
+        force[a] = force[b] = True
+    naming = name_markers(cap, table, participant, ptracks, options, force=force)
     marker = naming.marker.copy()
     conflict = naming.conflict.copy()
 
@@ -290,7 +297,7 @@ def label_capture(
         frag_of_group = [order_g[bounds[g] : bounds[g + 1]] for g in range(tracks.n_groups)]
     pname = {k: names[k] for k in range(len(names))}
     for before, after, cost, runner in linking.links.tolist():
-        if np.isfinite(runner) and runner - cost < 0.15:
+        if np.isfinite(runner) and runner - cost < options.review_margin_m:
             fa = _longest(frag_of_group[int(before)], lengths)
             fb = _longest(frag_of_group[int(after)], lengths)
             p = participant[fa] if fa >= 0 else -1
@@ -304,6 +311,19 @@ def label_capture(
                     "ambiguous link across a gap: the runner-up link is almost as good",
                 )
             )
+    for k, p_abs, cost, runner in absorbed:
+        longest = _longest(np.concatenate([frag_of_group[g] for g in leftovers[k]]), lengths)
+        decisions.append(
+            Decision(
+                "link",
+                (longest,),
+                float(cost),
+                float(runner) if np.isfinite(runner) else None,
+                pname.get(int(np.flatnonzero(order == p_abs)[0])),
+                "track left over after the global assignment given to the participant "
+                "it follows (mean distance along the lane, metres)",
+            )
+        )
     for a, b, cost in grouping.refused.tolist():
         decisions.append(
             Decision(
@@ -327,7 +347,10 @@ def label_capture(
                 "moves with a participant but no marker role was free",
             )
         )
-    close = labeled & (assignment.runner_up_cost - assignment.mean_cost < 0.05)
+    with np.errstate(invalid="ignore"):
+        margin = assignment.runner_up_cost - assignment.mean_cost
+    margin = np.where(np.isfinite(margin), margin, np.inf)
+    close = labeled & (margin < options.review_margin_m)
     for f in np.flatnonzero(close).tolist():
         decisions.append(
             Decision(
@@ -392,7 +415,7 @@ def label_capture(
         "labeled_share": float(
             lengths[status == STATUS_LABELED].sum() / max(1, int(lengths.sum()))
         ),
-        "fragment_parent": parent,
+        "fragment_parent": parent.tolist(),
         "direction": naming.direction.tolist(),
     }
     return Labeling(

@@ -27,7 +27,7 @@ def plot_fragments(
     lane: Lane,
     *,
     ghost_min_duration_s: float | None = None,
-    max_points: int = 5_000_000,
+    max_points: int = 300_000,
 ) -> Figure:
     """Raw fragments along the lane over time, and information by fragment duration.
 
@@ -42,8 +42,8 @@ def plot_fragments(
     ghost_min_duration_s
         Duration under which fragments are ghosts by the paper's rule, drawn as a line.
     max_points
-        At most this many samples are drawn (all of them, in practice: they are
-        rasterised at the axes' resolution).
+        At most this many evenly spaced samples are drawn (rasterised at the axes'
+        resolution, so a few hundred thousand fill the panel).
 
     Returns
     -------
@@ -139,7 +139,7 @@ def plot_marker_naming(
     participant_d: np.ndarray,
     *,
     direction: int,
-    max_points: int = 5_000_000,
+    max_points: int = 300_000,
 ) -> Figure:
     """Across-lane position and height of the markers before and after naming.
 

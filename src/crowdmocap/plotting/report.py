@@ -163,6 +163,11 @@ class ParticipantQuality:
         return not self.reasons
 
 
+def _float(value: object, default: float) -> float:
+    """``value`` as a float; ``default`` for None (a non-finite number in JSON form)."""
+    return default if not isinstance(value, int | float) else float(value)
+
+
 def participant_quality(
     summary: dict[str, Any],
     visible: NDArray[np.bool_],
@@ -193,17 +198,19 @@ def participant_quality(
     """
     names = list(summary["participants"])
     share, tau = loss_statistics(visible, frame_rate)
-    mean, worst, source = expected_errors(share, tau, method=method)
+    try:
+        mean, worst, source = expected_errors(share, tau, method=method)
+    except (OSError, ValueError) as exc:  # no readable table: say so, flag nobody on it
+        mean = worst = np.full(share.shape, np.nan)
+        source = f"no robustness table ({exc})"
     rows = []
     for index, name in enumerate(names):
         entry = summary["participants"][name]
-        seen = float(entry.get("share_with_markers", 0.0))
+        seen = _float(entry.get("share_with_markers"), 0.0)
         reasons = []
-        if not np.isfinite(worst[index]) or worst[index] > MAX_TRUSTED_ERROR_M:
+        if np.isfinite(worst[index]) and worst[index] > MAX_TRUSTED_ERROR_M:
             reasons.append(
                 f"expected maximum error {worst[index]:.2f} m exceeds {MAX_TRUSTED_ERROR_M} m"
-                if np.isfinite(worst[index])
-                else "expected error unknown"
             )
         if seen < MIN_TRUSTED_SHARE:
             reasons.append(
@@ -214,7 +221,7 @@ def participant_quality(
             ParticipantQuality(
                 participant=name,
                 share_with_markers=seen,
-                longest_gap_s=float(entry.get("longest_gap_s", np.nan)),
+                longest_gap_s=_float(entry.get("longest_gap_s"), np.nan),
                 frames_by_source={k: int(v) for k, v in entry.get("frames_by_source", {}).items()},
                 loss_share=float(share[index]),
                 mean_loss_s=float(tau[index]),

@@ -157,7 +157,7 @@ def padded_limits(values: NDArray[np.float64], *, quantile: float = 0.002) -> tu
 def save_figure(figure: Figure, path: Path) -> None:
     """Write ``figure`` as a PNG (the folder is created when needed)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=DPI, format="png")
+    figure.savefig(path, dpi=DPI, format="png", pil_kwargs={"compress_level": 3})
 
 
 def participant_colours(n: int) -> NDArray[np.float64]:
@@ -181,4 +181,5 @@ def subsample(n: int, max_points: int) -> NDArray[np.int64]:
     """Return at most ``max_points`` evenly spaced indices into ``range(n)``, in order."""
     if n <= max_points:
         return np.arange(n, dtype=np.int64)
-    return np.unique(np.linspace(0, n - 1, max_points).astype(np.int64))
+    # The spacing exceeds one, so the rounded indices are strictly increasing.
+    return np.linspace(0, n - 1, max(max_points, 1)).astype(np.int64)

@@ -40,7 +40,9 @@ GAP_CANDIDATES: tuple[str, ...] = ("lane", "neighbours", "blend", "transfer")
 END_CANDIDATES: tuple[str, ...] = ("lane", "neighbours", "transfer")
 MIN_SPANS = 5
 #: Spans per participant and length at most (evenly spread over the trial).
-MAX_SPANS = 20
+MAX_SPANS = 15
+#: Participants measured at most (evenly chosen): the dynamics are the trial's.
+MAX_PARTICIPANTS = 12
 
 
 @dataclass(frozen=True)
@@ -156,10 +158,10 @@ def calibrate(
     }
     ones = np.ones(n)
     all_sums = [WindowSums(ones, np.nan_to_num(s_all[:, j])) for j in range(n_part)]
-    own_sums = [
-        WindowSums(has[:, p].astype(float), np.where(has[:, p], s[:, p], 0.0))
+    own_sums = {
+        p: WindowSums(has[:, p].astype(float), np.where(has[:, p], s[:, p], 0.0))
         for p in range(n_part)
-    ]
+    }
     gap_bins = {_nearest(g) for g in gap_lengths_s}
     end_bins = {_nearest(g) for g in end_lengths_s}
 
@@ -187,7 +189,8 @@ def calibrate(
             s_te = np.where(np.isfinite(s_te), s_te, s_hold)
             end_err["transfer"][k].append(_span_max_error(frames, which, s_te, s[:, p], hp))
 
-    for p in range(n_part):
+    chosen = np.unique(np.linspace(0, n_part - 1, min(n_part, MAX_PARTICIPANTS)).round())
+    for p in chosen.astype(int).tolist():
         hp, gp = has[:, p], good[:, p]
         s_sums = own_sums[p]
         sums = (

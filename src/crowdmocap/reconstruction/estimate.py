@@ -40,6 +40,7 @@ from crowdmocap.data import (
 )
 from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import Lane
+from crowdmocap.reconstruction._windows import WindowSums
 from crowdmocap.reconstruction.calibration import Calibration, calibrate
 from crowdmocap.reconstruction.lane_fill import (
     extend_ends,
@@ -210,14 +211,9 @@ def estimate_trajectories_with_report(
     has = n_markers > 0
     rough = rough_centre(positions)
     sign = walking_sign(lane, rough)
-    alpha = estimate_orientation(
-        lane,
-        rough,
-        sign=sign,
-        mode=options.orientation,
-        frame_rate=marker_set.frame_rate,
-        stop_speed=options.stop_speed,
-    )
+    alpha = estimate_orientation(lane, rough, sign=sign, mode="lane")
+    if options.orientation == "velocity":
+        alpha = _velocity_alpha(marker_set, lane, options, alpha, sign)
     if method == "paper":
         out, source, skeleton, cal = _estimate_paper(marker_set, lane, options, alpha, sign)
     else:
@@ -239,6 +235,34 @@ def estimate_trajectories_with_report(
         cal,
     )
     return trajectories, report
+
+
+def _velocity_alpha(
+    marker_set: MarkerSet,
+    lane: Lane,
+    options: EstimationOptions,
+    alpha_lane: FloatArray,
+    sign: FloatArray,
+) -> FloatArray:
+    """Orientation from the velocity of skeleton-corrected centres.
+
+    The mean of the visible markers jumps whenever a marker appears or disappears,
+    which ruins its velocity direction; so a first pass with the lane orientation
+    gives skeleton-corrected centres, whose velocity gives the orientation.
+    """
+    positions, visible = marker_set.positions, marker_set.visible
+    skeleton = _skeleton_pairs(positions, alpha_lane, marker_set.markers)
+    centres = positions - rotate_z(alpha_lane[..., None], skeleton.offsets[None])
+    horizontal, vertical = subset_weights(centres, visible)
+    centre = combine_centres(centres, visible, horizontal, vertical)
+    return estimate_orientation(
+        lane,
+        centre,
+        sign=sign,
+        mode="velocity",
+        frame_rate=marker_set.frame_rate,
+        stop_speed=options.stop_speed,
+    )
 
 
 def _participant_reports(
@@ -290,6 +314,7 @@ def _estimate_default(
     horizontal, vertical = subset_weights(centres, visible)
     centre = combine_centres(centres, visible, horizontal, vertical)
     has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
+    centre = _smooth(centre, visible.sum(axis=2), round(options.smooth_s * fr / 2))
     s, d, z = _lane_series(lane, centre, has, fr)
     vw = max(2, round(options.velocity_window_s * fr))
     lw = max(1, round(options.level_window_s * fr))
@@ -319,18 +344,39 @@ def _estimate_default(
         source[frames, p] = SOURCE_EXTRAPOLATED
     cal = None
     gap_lengths, end_lengths = _lengths_to_bridge(has, gaps, fr)
-    if options.calibrate and n_part >= 2 and (gap_lengths or end_lengths):
+    if n_part >= 2 and (gap_lengths or end_lengths):
         cal = calibrate(
             s, d, z, has, has, s1,
             frame_rate=fr, length=lane.length, velocity_width=vw, level_width=lw,
             end_width=ew, relax=relax, vmax=vmax, amax=amax,
-            gap_lengths_s=gap_lengths, end_lengths_s=end_lengths,
+            gap_lengths_s=gap_lengths if options.calibrate else (),
+            end_lengths_s=end_lengths if options.calibrate else (),
         )  # fmt: skip
         s1 = _second_pass(s, s1, has, gaps, source, cal, fr, lane.length, (vw, ew, vmax, amax))
     xy = lane.from_lane(s1, d1)
     out = np.concatenate((xy, z1[..., None]), axis=-1)
     out[has] = centre[has]
     return out, source, skeleton, cal
+
+
+def _smooth(centre: FloatArray, n_markers: NDArray[np.int64], half: int) -> FloatArray:
+    """Local linear fit over ``+-half`` frames at every frame with data.
+
+    Weighted by the number of markers; removes measurement noise and leaves the
+    gait (a few hertz) nearly untouched for windows of a few hundredths of a second.
+    """
+    if half < 1:
+        return centre
+    out = centre.copy()
+    for p in range(centre.shape[1]):
+        w = n_markers[:, p].astype(np.float64)
+        rows = np.flatnonzero(w > 0)
+        if rows.size == 0:
+            continue
+        sums = WindowSums(w, np.where(w[:, None] > 0, centre[:, p] * w[:, None], 0.0))
+        value, _, _ = sums.fit(rows - half, rows + half, rows.astype(float), 2)
+        out[rows, p] = value
+    return out
 
 
 def _lengths_to_bridge(
@@ -389,10 +435,12 @@ def _second_pass(
         idx = np.flatnonzero(has[:, p])
         if idx.size == 0:
             continue
+        # Seen too briefly to measure a speed: hold the place between the neighbours.
+        brief = (idx[-1] - idx[0]) < widths[1]
         for lo, hi, sides in ((-1, idx[0], "after"), (idx[-1], n, "before")):
             if (hi - lo - 1) / fr < MIN_END_S:
                 continue
-            end_choice = cal.choose((hi - lo - 1) / fr, end=True)
+            end_choice = "neighbours" if brief else cal.choose((hi - lo - 1) / fr, end=True)
             if end_choice == "lane":
                 continue
             ends = np.array([lo]), np.array([hi])
@@ -443,14 +491,19 @@ def _estimate_paper(
         if idx.size:
             source[: idx[0], p] = SOURCE_EXTRAPOLATED
             source[idx[-1] + 1 :, p] = SOURCE_EXTRAPOLATED
-    fitted = np.full((n, n_part, 3), np.nan)
-    for p in range(n_part):
-        fitted[:, p], _ = fit_paper(
-            centres[:, p], visible[:, p], frame_rate=fr, t0_s=options.t0_s,
-            n_coefficients=options.n_coefficients,
-            min_samples_factor=options.min_samples_factor, max_window_s=options.max_window_s,
-            mask=source[:, p] != SOURCE_NEIGHBOURS,
-        )  # fmt: skip
+    fitted, _ = fit_paper(
+        centres, visible, frame_rate=fr, t0_s=options.t0_s,
+        n_coefficients=options.n_coefficients,
+        min_samples_factor=options.min_samples_factor, max_window_s=options.max_window_s,
+        mask=source != SOURCE_NEIGHBOURS,
+    )  # fmt: skip
+    # Too few measurements for any window (a participant seen on a few frames):
+    # the mean of the marker-implied centres of the frame.
+    unfit = has & ~np.isfinite(fitted[..., 0])
+    if unfit.any():
+        count = visible.sum(axis=2)[..., None]
+        mean = np.where(visible[..., None], centres, 0.0).sum(axis=2) / np.maximum(count, 1)
+        fitted[unfit] = mean[unfit]
     usable = np.isfinite(fitted[..., 0]) & (source != SOURCE_NEIGHBOURS)
     s, d, z = _lane_series(lane, fitted, usable, fr)
     frames_all = np.arange(n)

@@ -7,8 +7,8 @@ skeleton is centred), which is the reference of the paper. When only some are, t
 implied centres carry the gait (shoulder yaw, head sway) as correlated errors
 ``e_i = c_i - mean``; the combination of a subset ``S`` that minimises the error
 variance is ``w = C_S^-1 1 / (1' C_S^-1 1)`` with ``C`` the second moments of ``e``,
-measured on the trial itself (pooled over participants, on frames where all markers
-are seen). Horizontal and vertical errors get their own weights.
+measured on the trial itself (pooled over participants, from the pairs of markers
+seen together). Horizontal and vertical errors get their own weights.
 """
 
 from __future__ import annotations
@@ -21,8 +21,10 @@ BoolArray = NDArray[np.bool_]
 
 __all__ = ["combine_centres", "subset_weights"]
 
-#: Pooled frames with every marker seen needed to trust the measured moments.
+#: Pooled frames with a pair of markers seen needed to trust the measured moments.
 MIN_FULL_FRAMES = 50
+#: The moments use at most this many (evenly spread) participant-frames.
+MAX_MOMENT_FRAMES = 20000
 #: Ridge added to the moment matrices (m^2): the measurement noise floor.
 RIDGE = 1e-6
 
@@ -46,6 +48,12 @@ def _weights_from_moments(moments: FloatArray) -> FloatArray:
 def subset_weights(centres: FloatArray, visible: BoolArray) -> tuple[FloatArray, FloatArray]:
     """Combination weights of every subset of markers, horizontal and vertical.
 
+    The second moments ``C_ij = E[e_i e_j]`` of the errors ``e_i = c_i - mean`` come
+    from the pairs of markers seen together, so that they need no frame with all
+    markers: with ``D_ij = E|c_i - c_j|^2`` and ``sum_i e_i = 0`` (the skeleton is
+    centred), ``C = -1/2 H D H`` with ``H`` the centring matrix (as in classical
+    multidimensional scaling). Pairs are pooled over participants.
+
     Parameters
     ----------
     centres
@@ -59,17 +67,26 @@ def subset_weights(centres: FloatArray, visible: BoolArray) -> tuple[FloatArray,
     horizontal, vertical
         ``(2**n_markers, n_markers)`` weights indexed by the subset code
         ``sum_i 2**i`` of the measured markers; equal weights for the full set and
-        wherever the trial has too few full frames to measure the moments.
+        wherever the trial has too few pairs to measure the moments.
     """
     n_mark = visible.shape[-1]
-    full = visible.all(axis=-1)
-    if full.sum() < MIN_FULL_FRAMES:
-        equal = _weights_from_moments(np.eye(n_mark))
-        return equal, equal
-    c = centres[full]  # (k, n_mark, 3)
-    e = c - c.mean(axis=1, keepdims=True)
-    horizontal = np.einsum("kia,kja->ij", e[..., :2], e[..., :2]) / e.shape[0]
-    vertical = np.einsum("ki,kj->ij", e[..., 2], e[..., 2]) / e.shape[0]
+    equal = _weights_from_moments(np.eye(n_mark))
+    # Evenly spread frames are enough for the moments (and cheap on long trials).
+    stride = max(1, visible[..., 0].size // (4 * MAX_MOMENT_FRAMES))
+    centres, visible = centres[::stride], visible[::stride]
+    d_h = np.zeros((n_mark, n_mark))
+    d_v = np.zeros((n_mark, n_mark))
+    for i in range(n_mark):
+        for j in range(i + 1, n_mark):
+            both = visible[..., i] & visible[..., j]
+            if both.sum() < MIN_FULL_FRAMES:
+                return equal, equal
+            diff = centres[..., i, :][both] - centres[..., j, :][both]
+            d_h[i, j] = d_h[j, i] = float(np.mean(diff[:, 0] ** 2 + diff[:, 1] ** 2))
+            d_v[i, j] = d_v[j, i] = float(np.mean(diff[:, 2] ** 2))
+    centring = np.eye(n_mark) - 1.0 / n_mark
+    horizontal = -0.5 * centring @ d_h @ centring
+    vertical = -0.5 * centring @ d_v @ centring
     return _weights_from_moments(horizontal), _weights_from_moments(vertical)
 
 
@@ -85,10 +102,10 @@ def combine_centres(
     n_mark = visible.shape[-1]
     code = (visible * (2 ** np.arange(n_mark))).sum(axis=-1)
     filled = np.where(visible[..., None], centres, 0.0)
+    out = np.empty((*visible.shape[:-1], 3))
     wh = horizontal[code]  # (n, P, M)
-    wv = vertical[code]
-    xy = np.einsum("npm,npma->npa", wh, filled[..., :2])
-    z = np.einsum("npm,npm->np", wv, filled[..., 2])
-    out = np.concatenate((xy, z[..., None]), axis=-1)
+    out[..., 0] = (wh * filled[..., 0]).sum(axis=-1)
+    out[..., 1] = (wh * filled[..., 1]).sum(axis=-1)
+    out[..., 2] = (vertical[code] * filled[..., 2]).sum(axis=-1)
     out[code == 0] = np.nan
     return out

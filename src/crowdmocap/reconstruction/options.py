@@ -40,6 +40,10 @@ class EstimationOptions:
         markers in the orientation frame, combined by least squares: works when the
         four are never seen together). ``None`` chooses per method (paper: ``"paper"``,
         default: ``"pairs"``).
+    smooth_s
+        Default method: duration of the local linear fit applied to the per-frame
+        estimates (0 to keep the raw combination); a few hundredths of a second
+        remove measurement noise and leave the gait.
     short_gap_s
         Default method: gaps up to this long are labeled ``fit``, longer ones
         ``interpolated`` or ``neighbours``.
@@ -66,7 +70,9 @@ class EstimationOptions:
         orientation falls back to the lane direction).
     calibrate
         Default method: choose between lane interpolation and neighbours by hiding
-        artificial gaps of well-measured stretches (self-calibration).
+        artificial gaps of well-measured stretches (self-calibration). False: lane
+        interpolation and held lane speed everywhere (the neighbours only for a
+        participant seen too briefly to measure a speed).
     max_window_s
         Paper method: longest adaptive window before a frame is left to the
         neighbours or the end extrapolation.
@@ -78,6 +84,7 @@ class EstimationOptions:
     long_gap_s: float = 2.0
     orientation: str = "lane"
     skeleton: str | None = None
+    smooth_s: float = 0.04
     short_gap_s: float = 0.25
     velocity_window_s: float = 0.6
     level_window_s: float = 0.55
@@ -119,6 +126,8 @@ class EstimationOptions:
         for name, value in positive.items():
             if not value > 0:
                 raise ConfigError(f"Expected {name} > 0, but got {value!r}.")
+        if not self.smooth_s >= 0:
+            raise ConfigError(f"Expected smooth_s >= 0, but got {self.smooth_s!r}.")
         if self.min_samples_factor < 1:
             raise ConfigError(
                 f"Expected min_samples_factor >= 1, but got {self.min_samples_factor}."

@@ -28,10 +28,10 @@ __all__ = ["adaptive_half_width", "fit_paper", "segment_bounds"]
 
 
 def _cone_dilation(half: IntArray) -> IntArray:
-    """Smallest ``h' >= h`` with ``|h'(t+1) - h'(t)| <= 1`` (vectorised)."""
-    idx = np.arange(half.size)
-    forward = np.maximum.accumulate(half + idx) - idx
-    backward = (np.maximum.accumulate((half - idx)[::-1]))[::-1] + idx
+    """Smallest ``h' >= h`` with ``|h'(t+1) - h'(t)| <= 1`` along axis 0 (vectorised)."""
+    idx = np.arange(half.shape[0]).reshape((-1,) + (1,) * (half.ndim - 1))
+    forward = np.maximum.accumulate(half + idx, axis=0) - idx
+    backward = np.flip(np.maximum.accumulate(np.flip(half - idx, axis=0), axis=0), axis=0) + idx
     return np.maximum(forward, backward)
 
 
@@ -48,7 +48,7 @@ def adaptive_half_width(
     Parameters
     ----------
     count
-        ``(n,)`` measurements per frame.
+        ``(n,)`` or ``(n, n_participants)`` measurements per frame.
     step
         ``T0`` in frames (the window grows by ``T0``, its half-width by ``T0 / 2``).
     min_count
@@ -56,58 +56,99 @@ def adaptive_half_width(
     max_steps
         Largest number of ``T0`` steps.
     mask
-        Frames to fit (default all); the others (long gaps, left to the neighbours)
-        get no window and do not widen their neighbours' windows.
+        Frames to fit (default all), shaped like ``count``; the others (long gaps,
+        left to the neighbours) get no window, do not widen their neighbours'
+        windows, and split the trial into segments fitted independently.
 
     Returns
     -------
     half
-        ``(n,)`` half-width in frames after the jump correction; windows that meet
-        the count but not the both-sides condition within ``max_steps`` (trial ends,
-        next to long gaps) are one-sided.
+        Half-width in frames after the jump correction (-1 where not fitted);
+        windows that meet the count but not the both-sides condition within
+        ``max_steps`` (trial ends, next to long gaps) are one-sided.
     ok
-        ``(n,)`` True where some window met the count condition.
+        True where some window met the count condition.
     """
-    n = count.size
-    cum = np.concatenate(([0.0], np.cumsum(count)))
-    frames = np.arange(n)
-    seg_lo, seg_hi = segment_bounds(n, mask)
+    shape = count.shape
+    n = shape[0]
+    count2 = count.reshape(n, -1)
+    n_cols = count2.shape[1]
+    cols = np.arange(n_cols)[None, :]
+    mask2 = None if mask is None else mask.reshape(n, -1)
+    cum = np.concatenate((np.zeros((1, n_cols)), np.cumsum(count2, axis=0))).ravel()
+    frames = np.arange(n)[:, None]
+    seg_lo, seg_hi = segment_bounds(n, mask2, columns=n_cols)
+    # Flat (frame, participant) cells; each step only revisits the cells whose
+    # window is still growing (most are settled after the first step).
+    f_all = np.broadcast_to(frames, count2.shape).ravel()
+    c_all = np.broadcast_to(cols, count2.shape).ravel()
+    lo_all, hi_all = seg_lo.ravel(), seg_hi.ravel()
+    before = cum[f_all * n_cols + c_all]  # measurements before each frame
+    after = cum[(f_all + 1) * n_cols + c_all]  # ... up to and including it
+    own = count2.ravel()
 
-    def total(lo: IntArray, hi: IntArray) -> FloatArray:
-        lo_c = np.clip(np.maximum(lo, seg_lo), 0, n)
-        hi_c = np.clip(np.minimum(hi, seg_hi) + 1, 0, n)
-        return np.where(hi_c > lo_c, cum[hi_c] - cum[np.minimum(lo_c, hi_c)], 0.0)
+    def left_right(cells: IntArray, h: int) -> tuple[FloatArray, FloatArray]:
+        f, c = f_all[cells], c_all[cells]
+        lo = np.maximum(f - h, lo_all[cells])
+        hi = np.minimum(f + h, hi_all[cells])
+        return (
+            before[cells] - cum[lo * n_cols + c],
+            cum[(hi + 1) * n_cols + c] - after[cells],
+        )
 
-    both_h = np.full(n, -1, dtype=np.int64)
-    count_h = np.full(n, -1, dtype=np.int64)
+    cells = np.arange(f_all.size) if mask2 is None else np.flatnonzero(mask2.ravel())
+    # Cells that can ever meet each condition (the others stop growing early).
+    left_all, right_all = left_right(cells, n)
+    can_both = np.zeros(f_all.size, dtype=bool)
+    can_count = np.zeros(f_all.size, dtype=bool)
+    can_both[cells] = (left_all > 0) & (right_all > 0)
+    can_count[cells] = left_all + right_all + own[cells] >= min_count
+    both_flat = np.full(f_all.size, -1, dtype=np.int64)
+    count_flat = np.full(f_all.size, -1, dtype=np.int64)
+    cells = cells[can_both[cells] | can_count[cells]]
     for k in range(1, max_steps + 1):
+        if cells.size == 0:
+            break
         h = max(1, round(k * step / 2))
-        enough = total(frames - h, frames + h) >= min_count
-        sides = (total(frames - h, frames - 1) > 0) & (total(frames + 1, frames + h) > 0)
-        count_h = np.where((count_h < 0) & enough, h, count_h)
-        both_h = np.where((both_h < 0) & enough & sides, h, both_h)
+        left, right = left_right(cells, h)
+        enough = left + right + own[cells] >= min_count
+        sides = (left > 0) & (right > 0)
+        new_count = (count_flat[cells] < 0) & enough
+        count_flat[cells[new_count]] = h
+        new_both = (both_flat[cells] < 0) & enough & sides
+        both_flat[cells[new_both]] = h
+        pending = ((both_flat[cells] < 0) & can_both[cells]) | (
+            (count_flat[cells] < 0) & can_count[cells]
+        )
+        cells = cells[pending]
+    both_h = both_flat.reshape(count2.shape)
+    count_h = count_flat.reshape(count2.shape)
     half = np.where(both_h >= 0, both_h, count_h)
-    if mask is not None:
-        half = np.where(mask, half, -1)
+    if mask2 is not None:
+        half = np.where(mask2, half, -1)
     ok = half >= 0
     if ok.any():
-        filled = np.where(ok, half, 0)
-        half = np.where(ok, _cone_dilation(filled), -1)
-    return half, ok
+        half = np.where(ok, _cone_dilation(np.where(ok, half, 0)), -1)
+    return half.reshape(shape), ok.reshape(shape)
 
 
-def segment_bounds(n: int, mask: NDArray[np.bool_] | None) -> tuple[IntArray, IntArray]:
-    """First and last frame of the run of ``mask`` holding each frame.
+def segment_bounds(
+    n: int, mask: NDArray[np.bool_] | None, *, columns: int | None = None
+) -> tuple[IntArray, IntArray]:
+    """First and last frame of the run of ``mask`` holding each frame (along axis 0).
 
     Frames outside ``mask`` (long gaps) split the trial into segments that are
     fitted independently: data across a long gap is not "data on the other side".
     """
     if mask is None:
-        return np.zeros(n, dtype=np.int64), np.full(n, n - 1, dtype=np.int64)
-    frames = np.arange(n)
+        shape = (n,) if columns is None else (n, columns)
+        return np.zeros(shape, dtype=np.int64), np.full(shape, n - 1, dtype=np.int64)
+    frames = np.arange(n).reshape((-1,) + (1,) * (mask.ndim - 1))
     breaks = ~mask
-    last_break = np.maximum.accumulate(np.where(breaks, frames, -1))
-    next_break = np.minimum.accumulate(np.where(breaks, frames, n)[::-1])[::-1]
+    last_break = np.maximum.accumulate(np.where(breaks, frames, -1), axis=0)
+    next_break = np.flip(
+        np.minimum.accumulate(np.flip(np.where(breaks, frames, n), axis=0), axis=0), axis=0
+    )
     return (last_break + 1).astype(np.int64), (next_break - 1).astype(np.int64)
 
 
@@ -122,31 +163,33 @@ def fit_paper(
     max_window_s: float,
     mask: NDArray[np.bool_] | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Fit one participant's position at every frame from marker-implied centres.
+    """Fit every participant's position at every frame from marker-implied centres.
 
     Parameters
     ----------
     centres
-        ``(n_frames, n_markers, 3)`` marker-implied centres ``Z_i - R_z(alpha) L_i``,
-        NaN where the marker is not measured.
+        ``(n_frames, n_participants, n_markers, 3)`` marker-implied centres
+        ``Z_i - R_z(alpha) L_i``, NaN where the marker is not measured.
     visible
-        ``(n_frames, n_markers)`` measured markers.
+        ``(n_frames, n_participants, n_markers)`` measured markers.
     frame_rate
         Frames per second.
     t0_s, n_coefficients, min_samples_factor, max_window_s
         The paper's parameters (see :class:`EstimationOptions`).
     mask
-        Frames to fit (default all): see :func:`adaptive_half_width`.
+        ``(n_frames, n_participants)`` frames to fit (default all): see
+        :func:`adaptive_half_width`.
 
     Returns
     -------
     position
-        ``(n_frames, 3)`` estimate, NaN where no window met the count condition.
+        ``(n_frames, n_participants, 3)`` estimate, NaN where no window met the
+        count condition.
     ok
-        ``(n_frames,)`` True where the fit was made.
+        ``(n_frames, n_participants)`` True where the fit was made.
     """
-    count = visible.sum(axis=1).astype(np.float64)
-    total = np.where(visible[..., None], centres, 0.0).sum(axis=1)
+    count = visible.sum(axis=2).astype(np.float64)
+    total = np.where(visible[..., None], centres, 0.0).sum(axis=2)
     step = max(1, round(t0_s * frame_rate))
     max_steps = max(1, int(np.ceil(max_window_s / t0_s)))
     half, ok = adaptive_half_width(
@@ -156,12 +199,14 @@ def fit_paper(
         max_steps=max_steps,
         mask=mask,
     )
-    n = count.size
+    n, n_part = count.shape
     frames = np.arange(n)
-    sums = WindowSums(count, total)
-    seg_lo, seg_hi = segment_bounds(n, mask)
-    lo = np.maximum(frames - half, seg_lo)
-    hi = np.minimum(frames + half, seg_hi)
-    value, _, _ = sums.fit(lo, hi, frames.astype(float), n_coefficients)
+    seg_lo, seg_hi = segment_bounds(n, mask, columns=n_part)
+    value = np.full((n, n_part, 3), np.nan)
+    for p in range(n_part):
+        sums = WindowSums(count[:, p], total[:, p])
+        lo = np.maximum(frames - half[:, p], seg_lo[:, p])
+        hi = np.minimum(frames + half[:, p], seg_hi[:, p])
+        value[:, p], _, _ = sums.fit(lo, hi, frames.astype(float), n_coefficients)
     value[~ok] = np.nan
     return value, ok

@@ -43,6 +43,14 @@ __all__ = ["Skeleton", "estimate_skeleton"]
 
 #: Minimum frames for a participant's own estimate (of all four, or of one pair).
 MIN_FRAMES = 10
+#: The medians use at most this many frames, evenly spread over the trial (the
+#: median of a few thousand frames is as good as that of a long trial, and cheap).
+MAX_FRAMES = 3000
+
+
+def _spread(rows: IntArray) -> IntArray:
+    step = max(1, -(-rows.size // MAX_FRAMES))
+    return rows[::step]
 
 
 @dataclass(frozen=True)
@@ -96,6 +104,8 @@ def _skeleton_paper(positions: FloatArray, markers: tuple[str, ...]) -> Skeleton
         rows = np.flatnonzero(valid[:, p].all(axis=1))
         if rows.size < MIN_FRAMES:
             continue
+        used[p] = rows.size
+        rows = _spread(rows)
         z = positions[rows, p]
         z = z - z.mean(axis=1, keepdims=True)
         lateral = z[:, i_l, :2] - z[:, i_r, :2]
@@ -103,7 +113,6 @@ def _skeleton_paper(positions: FloatArray, markers: tuple[str, ...]) -> Skeleton
         body = rotate_z(-beta[:, None], z)
         offsets[p] = np.median(body, axis=0)
         own[p] = True
-        used[p] = rows.size
     source = ["all_four" if o else "mean" for o in own]
     if own.any():
         offsets[~own] = offsets[own].mean(axis=0)
@@ -120,11 +129,13 @@ def _skeleton_pairs(
     diff = np.full((n_part, len(pairs), 3), np.nan)
     counts = np.zeros((n_part, len(pairs)), dtype=np.int64)
     for p in range(n_part):
+        own = positions[:, p]
         for k, (i, j) in enumerate(pairs):
             rows = np.flatnonzero(valid[:, p, i] & valid[:, p, j])
             counts[p, k] = rows.size
             if rows.size >= MIN_FRAMES:
-                d = positions[rows, p, i] - positions[rows, p, j]
+                rows = _spread(rows)
+                d = own[rows, i] - own[rows, j]
                 diff[p, k] = np.median(rotate_z(-alpha[rows, p], d), axis=0)
     known = np.isfinite(diff[..., 0])
     population = np.zeros((len(pairs), 3))

@@ -1,14 +1,22 @@
-"""Cameras, lines of sight and occlusion.
+"""Cameras, lines of sight, occlusion and image merging.
 
-A marker is reconstructed at a frame when at least ``min_cameras`` cameras see it: the
-marker lies in the camera's cone of view and the segment camera-marker meets no
-occluder. Occluders are the walls (the lane's inner and outer boundaries, of given
-heights) and the other participants: an elliptic vertical cylinder from the floor
-to just below the shoulder markers (half shoulder width across, ``depth`` front to
-back) and a head sphere. Only the nearest participants along the lane (up to
-:data:`N_NEIGHBOURS` on each side) are tested: farther people are below the line of
-sight of cameras 3 m high. The tests are vectorised over frames x markers x cameras x
-occluders in chunks of frames.
+A marker is reconstructed at a frame when at least ``min_cameras`` cameras see it. A
+camera sees it when the marker lies in its cone of view and within its range, and
+
+- no wall crosses the segment camera-marker below the wall's top (the lane's inner and
+  outer boundaries; only the first wall met is tested);
+- no other participant's body crosses it: an elliptic vertical cylinder from the floor
+  to just below the shoulder markers (half shoulder width across, ``depth`` front to
+  back) and a head sphere, for the :data:`N_BODY_NEIGHBOURS` nearest people on each side
+  along the lane, tested every :data:`BODY_STEP` frames;
+- its image does not merge with the image of a marker of one of the
+  :data:`N_NEIGHBOURS` nearest people on each side: two markers seen less than
+  ``merge_angle_deg`` apart make one blob the camera cannot use. This calibrated
+  stand-in for the correspondence failures of real systems is what makes the loss
+  grow with density (cameras above head height see over the neighbours' bodies).
+
+The tests are vectorised over frames x markers x cameras x neighbours in chunks of
+frames; the neighbours are re-sorted along the lane at the start of each chunk.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdmocap.geometry.lane import Lane
 from crowdmocap.simulation.bodies import Bodies
 from crowdmocap.simulation.options import SceneOptions
 
@@ -41,7 +50,7 @@ _EPS = 1e-6
 _CHUNK_ELEMENTS = 1_500_000
 
 
-def place_cameras(options: SceneOptions, lane_from: object) -> FloatArray:
+def place_cameras(options: SceneOptions, lane: Lane) -> FloatArray:
     """Return ``(n_cameras, 3)`` camera positions in the lane frame.
 
     Explicit ``options.camera_positions`` are returned as given; otherwise the cameras
@@ -50,13 +59,9 @@ def place_cameras(options: SceneOptions, lane_from: object) -> FloatArray:
     """
     if options.camera_positions is not None:
         return np.asarray(options.camera_positions, dtype=np.float64)
-    from crowdmocap.geometry.lane import Lane
-
-    if not isinstance(lane_from, Lane):
-        raise TypeError("Expected a Lane.")
     n = options.n_cameras
-    s = (np.arange(n) + 0.5) * lane_from.length / n
-    xy = lane_from.from_lane(s, np.full(n, options.lane_width_m / 2 + options.camera_distance_m))
+    s = (np.arange(n) + 0.5) * lane.length / n
+    xy = lane.from_lane(s, np.full(n, options.lane_width_m / 2 + options.camera_distance_m))
     return np.column_stack((xy, np.full(n, options.camera_height_m)))
 
 
@@ -199,6 +204,8 @@ def camera_visibility(
     bodies: Bodies,
     cameras: FloatArray,
     options: SceneOptions,
+    *,
+    order_key: FloatArray | None = None,
 ) -> tuple[NDArray[np.bool_], NDArray[np.int8]]:
     """Which markers are reconstructed at each frame.
 
@@ -216,6 +223,10 @@ def camera_visibility(
         ``(C, 3)`` camera positions in the lane frame, aimed at the lane centre.
     options
         Scene options (walls, field of view, ``min_cameras``).
+    order_key
+        ``(n_frames, n)`` position along the lane (``s`` modulo the lane length), used to
+        find each participant's neighbours at the start of every chunk of frames; None
+        takes participant ``i``'s neighbours to be ``i +- 1, 2...`` (single file).
 
     Returns
     -------
@@ -229,8 +240,9 @@ def camera_visibility(
     axis = np.column_stack((-cameras[:, :2], AIM_HEIGHT_M - cameras[:, 2]))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     cos_half = np.cos(np.radians(options.camera_fov_deg / 2))
-    neighbours = _neighbours(n, N_NEIGHBOURS)
-    body_nb = _neighbours(n, N_BODY_NEIGHBOURS)
+    merge_ranks = _neighbours(n, N_NEIGHBOURS)
+    body_ranks = _neighbours(n, N_BODY_NEIGHBOURS)
+    neighbours, body_nb = merge_ranks, body_ranks
     head_centre = markers[:, :, 0, :].copy()
     head_centre[..., 2] -= bodies.head_radius
     top = bodies.shoulder_height - 0.03
@@ -241,6 +253,12 @@ def camera_visibility(
     chunk = max(step, (_CHUNK_ELEMENTS // per_frame) // step * step)
     for f0 in range(0, n_frames, chunk):
         f1 = min(n_frames, f0 + chunk)
+        if order_key is not None:
+            perm = np.argsort(order_key[f0])
+            neighbours = np.empty_like(merge_ranks)
+            neighbours[perm] = perm[merge_ranks]
+            body_nb = np.empty_like(body_ranks)
+            body_nb[perm] = perm[body_ranks]
         m = markers[f0:f1]  # (F, n, 4, 3)
         delta = cameras[None, None, None] - m[..., None, :]  # (F, n, 4, C, 3)
         dist = np.linalg.norm(delta, axis=-1)

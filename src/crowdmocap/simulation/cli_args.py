@@ -42,6 +42,9 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--straight-length", type=float, default=d.straight_length_m, help="oval (m)")
     g.add_argument("--end-radius", type=float, default=d.end_radius_m, help="oval ends (m)")
     g.add_argument("--lane-width", type=float, default=d.lane_width_m, help="(m)")
+    g.add_argument(
+        "--overtaking", action="store_true", help="two files side by side (lane >= 1.2 m)"
+    )
     g.add_argument("--inner-wall-height", type=float, default=d.inner_wall_height_m)
     g.add_argument("--outer-wall-height", type=float, default=d.outer_wall_height_m)
     g.add_argument("--frame-rate", type=float, default=d.frame_rate, help="(Hz)")
@@ -65,6 +68,8 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--loss-model", choices=LOSS_MODELS, default=d.loss_model)
     g.add_argument("--markov-a", type=float, default=d.markov_a)
     g.add_argument("--markov-tau", type=float, default=d.markov_tau_s, help="(s)")
+    g.add_argument("--flicker-a", type=float, default=d.flicker_a, help="extra short losses")
+    g.add_argument("--flicker-tau", type=float, default=d.flicker_tau_s, help="(s)")
     g.add_argument("--dropout-rate", type=float, default=d.dropout_rate_hz, help="per person/s")
     g.add_argument("--dropout-max", type=float, default=d.dropout_max_s, help="(s)")
     g.add_argument("--labeled", action="store_true", help="write P01:H labels")
@@ -97,6 +102,7 @@ def options_from_args(args: argparse.Namespace) -> SceneOptions:
         straight_length_m=args.straight_length,
         end_radius_m=args.end_radius,
         lane_width_m=args.lane_width,
+        overtaking=args.overtaking,
         inner_wall_height_m=args.inner_wall_height,
         outer_wall_height_m=args.outer_wall_height,
         n_participants=args.participants,
@@ -117,6 +123,8 @@ def options_from_args(args: argparse.Namespace) -> SceneOptions:
         loss_model=args.loss_model,
         markov_a=args.markov_a,
         markov_tau_s=args.markov_tau,
+        flicker_a=args.flicker_a,
+        flicker_tau_s=args.flicker_tau,
         dropout_rate_hz=args.dropout_rate,
         dropout_max_s=args.dropout_max,
         labeled=args.labeled,

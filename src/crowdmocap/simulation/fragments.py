@@ -73,23 +73,42 @@ def _jump_assignment(
     assignment = np.tile(np.arange(n_tracks, dtype=np.int64), (n_frames, 1))
     if not options.jump_fragments or options.labeled or n < 2 or n_frames < 2:
         return assignment, 0
-    lead = (np.arange(n) + 1) % n
-    pairs_a = (np.arange(n)[:, None, None] * 4 + np.arange(4)[None, :, None]).repeat(4, axis=2)
-    pairs_b = (lead[:, None, None] * 4 + np.arange(4)[None, None, :]).repeat(4, axis=1)
-    pa, pb = pairs_a.ravel(), pairs_b.ravel()
-    if n == 2:
-        pa, pb = pa[:16], pb[:16]
+    if options.overtaking:  # anyone may pass anyone: every pair of participants
+        first, second = np.triu_indices(n, k=1)
+    else:  # single file: each participant and the one ahead
+        first = np.arange(n) if n > 2 else np.array([0])
+        second = (first + 1) % n
+    pa = (first[:, None, None] * 4 + np.arange(4)[None, :, None]).repeat(4, axis=2).ravel()
+    pb = (second[:, None, None] * 4 + np.arange(4)[None, None, :]).repeat(4, axis=1).ravel()
     flat = true_markers.reshape(n_frames, n_tracks, 3)
     vis = visible.reshape(n_frames, n_tracks)
-    close = np.linalg.norm(flat[:, pa] - flat[:, pb], axis=-1) < options.jump_distance_m
-    close &= vis[:, pa] & vis[:, pb]
-    both_before = np.zeros_like(close)
-    both_before[1:] = vis[:-1, pa] & vis[:-1, pb]
-    rising = close.copy()
-    rising[1:] &= ~close[:-1]
-    rising[0] = False
-    rising &= both_before
-    frames, pair = np.nonzero(rising)
+    event_frames, event_pairs = [], []
+    chunk = max(2, 2_000_000 // max(pa.size, 1))
+    previous = np.zeros(pa.size, dtype=bool)  # close at the frame before the chunk
+    for f0 in range(0, n_frames, chunk):
+        f1 = min(n_frames, f0 + chunk)
+        both = vis[f0:f1, pa] & vis[f0:f1, pb]
+        close = both & (
+            np.linalg.norm(flat[f0:f1, pa] - flat[f0:f1, pb], axis=-1) < options.jump_distance_m
+        )
+        before = np.vstack((previous[None], close[:-1]))
+        both_before = np.vstack(
+            (
+                (vis[f0 - 1, pa] & vis[f0 - 1, pb])[None]
+                if f0
+                else np.zeros((1, pa.size), dtype=bool),
+                both[:-1],
+            )
+        )
+        rising = close & ~before & both_before
+        frames, pair = np.nonzero(rising)
+        event_frames.append(frames + f0)
+        event_pairs.append(pair)
+        previous = close[-1]
+    frames = np.concatenate(event_frames)
+    pair = np.concatenate(event_pairs)
+    order = np.argsort(frames, kind="stable")
+    frames, pair = frames[order], pair[order]
     accept = rng.random(frames.size) < options.jump_probability
     frames, pair = frames[accept], pair[accept]
     n_jumps = 0

@@ -39,6 +39,9 @@ class SceneOptions:
     lane_width_m
         Width between the inner and outer walls. The walking model is single file;
         a wider lane only lets people spread across it.
+    overtaking
+        Two files side by side, the outer one faster, so that people pass each other
+        (needs ``lane_width_m >= 1.2``); otherwise everyone walks single file.
     inner_wall_height_m, outer_wall_height_m
         Height of the walls; both occlude the cameras' view.
     n_participants
@@ -127,6 +130,7 @@ class SceneOptions:
     straight_length_m: float = 2.3
     end_radius_m: float = 1.65
     lane_width_m: float = 0.8
+    overtaking: bool = False
     inner_wall_height_m: float = 1.0
     outer_wall_height_m: float = 1.0
     n_participants: int = 16
@@ -227,6 +231,11 @@ class SceneOptions:
         ):
             raise ConfigError(
                 f"Expected lane_width_m below the lane's diameter, but got {self.lane_width_m}."
+            )
+        if self.overtaking and self.lane_width_m < 1.2:
+            raise ConfigError(
+                f"Expected lane_width_m >= 1.2 with overtaking, but got {self.lane_width_m}.",
+                hint="widen the lane so that two people fit side by side",
             )
         if self.n_participants < 1:
             raise ConfigError(f"Expected n_participants >= 1, but got {self.n_participants}.")

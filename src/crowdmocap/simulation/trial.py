@@ -166,7 +166,15 @@ def simulate_trial(
     cameras = place_cameras(options, lane)
     n_dropouts = 0
     if options.loss_model == "cameras":
-        visible, _ = camera_visibility(markers, centre, forward, bodies, cameras, options)
+        visible, _ = camera_visibility(
+            markers,
+            centre,
+            forward,
+            bodies,
+            cameras,
+            options,
+            order_key=np.mod(walk.s, lane.length),
+        )
         if options.flicker_a > 0:
             flicker = markov_visibility(
                 n_frames,

@@ -21,8 +21,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from crowdmocap.errors import InputNotFoundError, InvalidDataError, InvalidFileError
-from crowdmocap.geometry.lane import Lane
-from crowdmocap.simulation.lanes import SimOvalLane
+from crowdmocap.geometry.lane import Lane, OvalLane
 from crowdmocap.simulation.options import SceneOptions
 
 __all__ = ["Walk", "equilibrium_speed", "read_petrack", "simulate_walk", "walk_from_trajectories"]
@@ -82,10 +81,68 @@ def _lateral(
     return np.clip(out, -(room + 0.05), room + 0.05)
 
 
+def _follow(
+    n: int,
+    length: float,
+    options: SceneOptions,
+    rng: np.random.Generator,
+    *,
+    n_warm: int,
+    n_steps: int,
+    desired_shift: float = 0.0,
+) -> tuple[FloatArray, dict[str, object]]:
+    """Step ``n`` people following each other single file on a closed lane.
+
+    Returns the ``(n_steps, n)`` progress after the warm-up (participant ``i`` follows
+    ``i + 1``) and the drawn parameters.
+    """
+    dt = 1.0 / options.walk_rate_hz
+    v0 = np.clip(
+        rng.normal(options.desired_speed_mps + desired_shift, options.desired_speed_sd_mps, n),
+        0.5,
+        2.2,
+    )
+    gap_time = np.clip(rng.normal(options.time_gap_s, 0.15 * options.time_gap_s, n), 0.3, 3.0)
+    spacing = np.clip(rng.normal(options.min_spacing_m, 0.04, n), 0.25, 0.6)
+    spacing = np.minimum(spacing, 0.9 * length / n)  # a full lane still fits everyone
+    hard = 0.8 * spacing
+    # Evenly spread start with a little jitter; participant i follows i + 1.
+    spread = length / n
+    progress = np.arange(n) * spread + rng.uniform(-0.15, 0.15, n) * spread
+    progress.sort()
+    gap0 = np.diff(np.append(progress, progress[0] + length))
+    speed = np.clip((gap0 - spacing) / gap_time, 0.0, v0)
+    total = n_warm + n_steps
+    noise = rng.normal(0.0, options.speed_noise_mps * np.sqrt(dt), size=(total, n))
+    kept = np.empty((n_steps, n))
+    lead = np.roll(np.arange(n), -1)
+    wrap = np.zeros(n)
+    wrap[-1] = length
+    for k in range(total):
+        gap = progress[lead] + wrap - progress
+        target = np.clip((gap - spacing) / gap_time, 0.0, v0)
+        speed = speed + (target - speed) * (dt / options.relaxation_s) + noise[k]
+        speed = np.clip(speed, 0.0, np.maximum(gap - hard, 0.0) / dt)
+        speed = np.minimum(speed, 1.3 * v0)
+        progress = progress + speed * dt
+        if k >= n_warm:
+            kept[k - n_warm] = progress
+    drawn = {
+        "desired_speed_mps": v0.round(4).tolist(),
+        "time_gap_s": gap_time.round(4).tolist(),
+        "min_spacing_m": spacing.round(4).tolist(),
+    }
+    return kept, drawn
+
+
 def simulate_walk(
     options: SceneOptions, lane: Lane, n_frames: int, *, rng: np.random.Generator
 ) -> Walk:
     """Simulate single-file walking with stop-and-go along ``lane``.
+
+    With ``options.overtaking`` the lane holds two files side by side (at ``-w/4`` and
+    ``+w/4``), the outer one walking 0.25 m/s faster in free flow, so that people pass
+    each other; within each file the order is kept.
 
     Parameters
     ----------
@@ -101,60 +158,55 @@ def simulate_walk(
     Returns
     -------
     Walk
-        Positions in lane coordinates.
+        Positions in lane coordinates; without overtaking participant ``i`` follows
+        ``i + 1`` (modulo ``n``).
     """
     n = options.n_participants
     length = lane.length
     dt = 1.0 / options.walk_rate_hz
-    v0 = np.clip(rng.normal(options.desired_speed_mps, options.desired_speed_sd_mps, n), 0.5, 2.0)
-    gap_time = np.clip(rng.normal(options.time_gap_s, 0.15 * options.time_gap_s, n), 0.3, 3.0)
-    spacing = np.clip(rng.normal(options.min_spacing_m, 0.04, n), 0.25, 0.6)
-    spacing = np.minimum(spacing, 0.9 * length / n)  # a full lane still fits everyone
-    hard = 0.8 * spacing
-    # Evenly spread start with a little jitter; participant i follows i + 1.
-    spread = length / n
-    progress = np.arange(n) * spread + rng.uniform(-0.15, 0.15, n) * spread
-    progress.sort()
-    gap0 = np.diff(np.append(progress, progress[0] + length))
-    speed = np.clip((gap0 - spacing) / gap_time, 0.0, v0)
     duration = n_frames / options.frame_rate
     n_warm = round(WARMUP_S / dt)
     n_steps = int(np.ceil(duration / dt)) + 2
-    total = n_warm + n_steps
-    noise = rng.normal(0.0, options.speed_noise_mps * np.sqrt(dt), size=(total, n))
-    kept = np.empty((n_steps, n))
-    kept_v = np.empty((n_steps, n))
-    lead = np.roll(np.arange(n), -1)
-    wrap = np.zeros(n)
-    wrap[-1] = length
-    for k in range(total):
-        gap = progress[lead] + wrap - progress
-        target = np.clip((gap - spacing) / gap_time, 0.0, v0)
-        speed = speed + (target - speed) * (dt / options.relaxation_s) + noise[k]
-        speed = np.clip(speed, 0.0, np.maximum(gap - hard, 0.0) / dt)
-        speed = np.minimum(speed, 1.3 * v0)
-        progress = progress + speed * dt
-        if k >= n_warm:
-            kept[k - n_warm] = progress
-            kept_v[k - n_warm] = speed
     times = np.arange(n_steps) * dt
     frame_times = np.arange(n_frames) / options.frame_rate
+    info: dict[str, object] = {
+        "model": "collision-free speed model (single file), stochastic, relaxation",
+        "warmup_s": WARMUP_S,
+        "density_per_m": n / length,
+    }
+    if options.overtaking and n >= 2:
+        n_outer = n // 2
+        inner, drawn_in = _follow(
+            n - n_outer, length, options, rng, n_warm=n_warm, n_steps=n_steps
+        )
+        outer, drawn_out = _follow(
+            n_outer, length, options, rng, n_warm=n_warm, n_steps=n_steps, desired_shift=0.25
+        )
+        outer = outer + rng.uniform(0, length / n_outer)
+        kept = np.concatenate((inner, outer), axis=1)
+        quarter = options.lane_width_m / 4
+        d_steps = np.concatenate(
+            (
+                _lateral(n_steps, n - n_outer, dt, options.lane_width_m / 2, rng) - quarter,
+                _lateral(n_steps, n_outer, dt, options.lane_width_m / 2, rng) + quarter,
+            ),
+            axis=1,
+        )
+        order = np.argsort(np.mod(kept[0], length))
+        kept, d_steps = kept[:, order], d_steps[:, order]
+        info["files"] = {"inner": drawn_in, "outer": drawn_out}
+        info["file_of_participant"] = np.where(order < n - n_outer, "inner", "outer").tolist()
+    else:
+        kept, drawn = _follow(n, length, options, rng, n_warm=n_warm, n_steps=n_steps)
+        d_steps = _lateral(n_steps, n, dt, options.lane_width_m, rng)
+        info.update(drawn)
     interp = PchipInterpolator(times, kept, axis=0)
     p = interp(frame_times)
     v = np.maximum(interp.derivative()(frame_times), 0.0)
-    d_steps = _lateral(n_steps, n, dt, options.lane_width_m, rng)
     d = CubicSpline(times, d_steps, axis=0)(frame_times)
     s = options.direction * p
     start = rng.uniform(0, length)
-    info = {
-        "model": "collision-free speed model (single file), stochastic, relaxation",
-        "desired_speed_mps": v0.round(4).tolist(),
-        "time_gap_s": gap_time.round(4).tolist(),
-        "min_spacing_m": spacing.round(4).tolist(),
-        "warmup_s": WARMUP_S,
-        "mean_speed_mps": float(v.mean()) if v.size else 0.0,
-        "density_per_m": n / length,
-    }
+    info["mean_speed_mps"] = float(v.mean()) if v.size else 0.0
     return Walk(s=s + start, d=d, speed=v, info=info)
 
 
@@ -209,7 +261,7 @@ def read_petrack(path: str | Path, *, frame_rate: float = 25.0) -> tuple[FloatAr
     return np.asarray(rows, dtype=np.float64), rate
 
 
-def _fit_data_lane(xy: FloatArray) -> tuple[FloatArray, FloatArray, SimOvalLane]:
+def _fit_data_lane(xy: FloatArray) -> tuple[FloatArray, FloatArray, OvalLane]:
     """Centre, principal axes and a fitted oval of real lane positions ``(n, 2)``."""
     centre = (xy.min(axis=0) + xy.max(axis=0)) / 2
     rel = xy - centre
@@ -224,7 +276,7 @@ def _fit_data_lane(xy: FloatArray) -> tuple[FloatArray, FloatArray, SimOvalLane]
     straight = max(0.0, 2 * (u_max - radius))
     if straight < 0.2:
         straight = 0.0
-    return centre, axes, SimOvalLane(straight, max(radius, 0.3))
+    return centre, axes, OvalLane(straight, max(radius, 0.3))
 
 
 def walk_from_trajectories(options: SceneOptions, lane: Lane, *, rng: np.random.Generator) -> Walk:
@@ -289,7 +341,7 @@ def walk_from_trajectories(options: SceneOptions, lane: Lane, *, rng: np.random.
         "file_centre": centre.tolist(),
         "arc_scale": scale,
         "file_direction": "counter-clockwise" if sign > 0 else "clockwise",
-        "start_time_s": t_first,
+        "start_time_s": float(t_first),
     }
     return Walk(
         s=options.direction * progress + start, d=d_arr, speed=speed, heights=h_out, info=info

@@ -160,3 +160,23 @@ def test_real_estimation_on_a_tiny_grid() -> None:
         _, _, mean, _ = table.cell_means(method)
         assert mean[1, 0] > mean[0, 0]
         assert mean[0, 0] < 0.02  # 5 % short losses: close to the marker mean
+
+
+def test_default_table_is_a_full_grid_when_shipped() -> None:
+    from crowdmocap.evaluation.robustness import default_table
+
+    table = default_table()
+    if table is None:
+        pytest.skip("no robustness_default.csv shipped")
+    for method in ("default", "paper"):
+        a, tau, mean, worst = table.cell_means(method)
+        assert a[0] == pytest.approx(0.05)
+        assert a[-1] == pytest.approx(0.9)
+        assert tau[0] == pytest.approx(0.1)
+        assert tau[-1] == pytest.approx(2.0)
+        assert np.isfinite(mean).all()
+        assert np.all(worst >= mean)
+        assert mean[-1, -1] > mean[0, 0]  # more and longer losses, larger errors
+    low, high = expected_error(table, 0.05, 0.1), expected_error(table, 0.9, 2.0)
+    assert high[0] > low[0]
+    assert high[1] > low[1]

@@ -30,7 +30,7 @@ def test_circle_scene(rng: np.random.Generator) -> None:
     true = scene.markers_lane.reshape(-1, 3)
     estimate = alignment.apply(scene.truth.invert(true))
     np.testing.assert_allclose(estimate[:, 2], true[:, 2], atol=2e-3)
-    theta, r, z = to_cylindrical_coordinates(lane, estimate)
+    theta, r, _z = to_cylindrical_coordinates(lane, estimate)
     np.testing.assert_allclose(r, np.hypot(*true[:, :2].T), atol=5e-3)
     assert np.all((theta >= 0) & (theta < 2 * np.pi))
 
@@ -47,7 +47,7 @@ def test_oval_scene(rng: np.random.Generator) -> None:
         estimate[:, :2] *= -1
     np.testing.assert_allclose(estimate, true, atol=0.02)
     assert np.median(np.abs(estimate - true)) < 5e-3
-    s, d, z = to_lane_coordinates(lane_fit.lane, estimate)
+    s, _d, z = to_lane_coordinates(lane_fit.lane, estimate)
     assert np.all((s >= 0) & (s < lane_fit.lane.length))
     np.testing.assert_array_equal(z, estimate[:, 2])
 

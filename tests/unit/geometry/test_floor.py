@@ -7,9 +7,9 @@ import pytest
 from geometry_scenes import make_scene, tilt_error_deg
 
 from crowdmocap.data import Capture
-from crowdmocap.errors import ConfigError, EstimationError
+from crowdmocap.errors import ConfigError, EstimationError, InvalidDataError
 from crowdmocap.geometry import CircleLane, LaneOptions, OvalLane, fit_floor, fit_floor_details
-from crowdmocap.geometry.floor import rotation_to_vertical
+from crowdmocap.geometry.floor import _height_groups, rotation_to_vertical
 
 ROBUST = LaneOptions()
 REGRESSION = LaneOptions(floor="regression")
@@ -83,6 +83,31 @@ def test_fragments_that_jump_between_markers(rng: np.random.Generator) -> None:
     jumped = capture.with_samples(samples)
     error = tilt_error_deg(fit_floor(jumped, options=ROBUST), scene.truth)
     assert error < 0.05
+
+
+def test_known_marker_groups_sharpen_a_jam(rng: np.random.Generator) -> None:
+    """At 0.1 m/s each fragment travels centimetres; once fragments are known to hold
+    the same marker (after labeling), all of a marker's fragments share one height."""
+    scene = make_scene(rng, jam=True, speed=0.1, tilt_deg=1.5)
+    n_markers = scene.markers_lane.shape[1] * 4
+    point = scene.capture.fragment_point
+    groups = np.where(point < n_markers, point, -1)
+    grouped = tilt_error_deg(fit_floor(scene.capture, options=ROBUST, groups=groups), scene.truth)
+    assert grouped < 0.01
+    with pytest.raises(InvalidDataError, match="one per fragment"):
+        fit_floor(scene.capture, options=ROBUST, groups=groups[:-1])
+
+
+def test_height_groups() -> None:
+    """A fragment cut where its height jumps; groups share only the first piece."""
+    fragment = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2])
+    z = np.array([1.0, 1.0, 1.3, 1.3, 1.5, 1.5, 1.5, 1.0, 1.0])
+    np.testing.assert_array_equal(
+        _height_groups(fragment, z, None, 3), [0, 0, 1, 1, 2, 2, 2, 3, 3]
+    )
+    np.testing.assert_array_equal(
+        _height_groups(fragment, z, np.array([7, -1, 7]), 3), [0, 0, 1, 1, 2, 2, 2, 0, 0]
+    )
 
 
 def test_head_rule_and_auto_fallback(rng: np.random.Generator) -> None:

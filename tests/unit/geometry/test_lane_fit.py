@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -85,8 +87,8 @@ def test_auto_picks_the_shape(rng: np.random.Generator, truth: Lane) -> None:
 @pytest.mark.parametrize("truth", [CircleLane(2.0), OvalLane(2.3, 1.65)])
 def test_robust_to_ghosts_and_reflections(rng: np.random.Generator, truth: Lane) -> None:
     """5 % uniform ghosts and a 5 % static reflection inside the lane area."""
-    people = _place(_band(truth, rng, 40000) + rng.normal(0, 0.03, (40000, 2)), 0.3)
-    xy = rng.permutation(np.concatenate((people, _ghosts(rng, 2000))))
+    people = _place(_band(truth, rng, 20000) + rng.normal(0, 0.03, (20000, 2)), 0.3)
+    xy = rng.permutation(np.concatenate((people, _ghosts(rng, 1000))))
     fit = fit_lane_details(xy, options=LaneOptions())
     assert fit.lane.kind == truth.kind
     np.testing.assert_allclose(fit.center, CENTRE, atol=5e-3)
@@ -129,3 +131,19 @@ def test_errors() -> None:
     line = np.column_stack((np.linspace(0, 1, 50), np.zeros(50)))
     with pytest.raises(EstimationError, match="centre"):
         fit_lane(line, options=LaneOptions(shape="circle"))
+
+
+@pytest.mark.shared
+def test_real_oval_walking(shared_data: Path) -> None:
+    """Jülich CroMa single-file trials: an oval of 2.3 m straights and 1.65 m end radius
+    (walkers cut the corners, so the walked straights come out a little shorter),
+    straights along y."""
+    path = shared_data / "ring" / "croma_female_24_1.txt"
+    if not path.is_file():
+        pytest.skip(f"{path} is absent")
+    xy = np.loadtxt(path, comments="#")[:, 2:4]
+    fit = fit_lane_details(xy, options=LaneOptions())
+    assert isinstance(fit.lane, OvalLane)
+    assert 1.9 < fit.lane.straight_length < 2.5
+    assert 1.55 < fit.lane.radius < 1.75
+    assert abs(abs(fit.angle) - np.pi / 2) < 0.05

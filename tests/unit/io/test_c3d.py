@@ -13,6 +13,7 @@ from io_builders import make_capture
 from crowdmocap.data import Capture
 from crowdmocap.errors import InputNotFoundError, InvalidFileError
 from crowdmocap.io import (
+    TruncatedDataWarning,
     UnitsWarning,
     inspect_capture,
     read_c3d,
@@ -232,6 +233,18 @@ def test_inspect_keys(tmp_path: Path, rng: np.random.Generator) -> None:
     assert facts["valid_share"] == pytest.approx(capture.n_samples / (5 * 50))
 
 
+@pytest.mark.parametrize("n_frames", [0, 1])
+def test_zero_and_one_frame(tmp_path: Path, n_frames: int) -> None:
+    positions = np.full((n_frames, 2, 3), np.nan)
+    if n_frames:
+        positions[0, 1] = [0.1, 0.2, 0.3]
+    capture = Capture.from_dense(positions, ["*0", "*1"], 100.0)
+    path = tmp_path / "tiny.c3d"
+    write_c3d(path, capture)
+    back = read_c3d(path)
+    assert (back.n_frames, back.n_points, back.n_fragments) == (n_frames, 2, n_frames)
+
+
 def test_long_capture_uses_long_frames(tmp_path: Path) -> None:
     n_frames = 70_000
     positions = np.full((n_frames, 1, 3), np.nan)
@@ -242,3 +255,29 @@ def test_long_capture_uses_long_frames(tmp_path: Path) -> None:
     back = read_c3d(path)
     assert back.n_frames == n_frames
     np.testing.assert_array_equal(back.fragment_start, [0, 69_999])
+
+
+def test_truncation_rules(tmp_path: Path, rng: np.random.Generator) -> None:
+    """A file cut at a block boundary is refused; one that stops after a whole frame reads."""
+    capture = make_capture(rng, n_points=32, n_frames=40, hole_share=0)  # 512-byte frames
+    path = tmp_path / "full.c3d"
+    write_c3d(path, capture)
+    data = path.read_bytes()
+    offset = read_c3d_layout(path).data_offset
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(data[: offset + 20 * 512])
+    with pytest.raises(InvalidFileError, match="truncated"):
+        read_c3d(cut)
+    # 20 whole frames and 16 bytes more of a frame: still truncated.
+    cut.write_bytes(data[: offset + 20 * 512 + 16])
+    with pytest.raises(InvalidFileError, match="truncated"):
+        read_c3d(cut)
+    # A writer that stops after whole frames without padding (ezc3d and c3d read it).
+    small = make_capture(rng, n_points=3, n_frames=40, hole_share=0)  # 48-byte frames
+    write_c3d(path, small)
+    stopped = tmp_path / "stopped.c3d"
+    stopped.write_bytes(path.read_bytes()[: read_c3d_layout(path).data_offset + 25 * 48])
+    with pytest.warns(TruncatedDataWarning, match="declares 40 frames but holds 25"):
+        back = read_c3d(stopped)
+    assert back.n_frames == 25
+    np.testing.assert_allclose(back.dense(), small.dense()[:25], rtol=1e-6)

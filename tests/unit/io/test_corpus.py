@@ -81,6 +81,7 @@ def _agrees(ours: object, answer: dict[str, object]) -> bool:
     )
 
 
+@pytest.mark.shared
 def test_corpus_reads_or_fails_cleanly(corpus: list[Path]) -> None:
     ours = {str(path): _read(path) for path in corpus}  # any other exception fails here
     c3d_answers = _probe("c3d", list(ours))
@@ -109,6 +110,7 @@ def test_corpus_reads_or_fails_cleanly(corpus: list[Path]) -> None:
     assert n_read >= 142
 
 
+@pytest.mark.shared
 def test_corpus_samples_match_c3d_package(corpus: list[Path], tmp_path: Path) -> None:
     """Compare every valid sample with the c3d package (run in a subprocess)."""
     script = tmp_path / "dump.py"

@@ -81,9 +81,11 @@ def test_mutated_files_read_or_fail_cleanly(tmp_path: Path, data: bytes) -> None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            result = read_capture(path)
+            result: Capture | InvalidFileError = read_capture(path)
         except InvalidFileError as exc:
-            assert "\n" not in str(exc)
+            result = exc
+        if isinstance(result, InvalidFileError):
+            assert "\n" not in str(result)
             return
         assert result.n_points == read_c3d_layout(path).n_points
     assert isinstance(result, Capture)

@@ -37,7 +37,9 @@ def test_labeled_capture_merges_points_that_do_not_overlap() -> None:
     labeling = labeling_from_labels(_capture(labels, runs))
     assert labeling is not None
     assert labeling.participants == ("Bob", "Alice")
-    status = dict(zip(labeling.capture.fragment_point.tolist(), labeling.status.tolist()))
+    status = dict(
+        zip(labeling.capture.fragment_point.tolist(), labeling.status.tolist(), strict=True)
+    )
     assert status[2] == STATUS_UNASSIGNED
     assert status[0] == STATUS_LABELED
     markers = labeling.marker_set()
@@ -66,12 +68,18 @@ def test_write_labeled_c3d(tmp_path: Path, rng: np.random.Generator) -> None:
     capture = _capture(labels, [[(0, 8), (10, 20)], [(0, 20)], [(3, 6)]], n_frames=20)
     capture = capture.with_samples(capture.samples + rng.normal(size=capture.samples.shape))
     capture = Capture(
-        capture.frame_rate, capture.n_frames, capture.labels, capture.fragment_point,
-        capture.fragment_start, capture.fragment_offset, capture.samples, first_frame=33,
+        capture.frame_rate,
+        capture.n_frames,
+        capture.labels,
+        capture.fragment_point,
+        capture.fragment_start,
+        capture.fragment_offset,
+        capture.samples,
+        first_frame=33,
         units="cm",
     )
     # Split fragment 1 (point 1) at its 6th sample: both halves go to different markers.
-    split, parent = capture.split_fragments(np.array([int(capture.fragment_offset[2]) + 6]))
+    split, _ = capture.split_fragments(np.array([int(capture.fragment_offset[2]) + 6]))
     assert split.n_fragments == 5
     # fragments: p0 [0,8), p0 [10,20), p1 [0,6), p1 [6,20), p2 [3,6)
     labeling = Labeling(
@@ -86,7 +94,9 @@ def test_write_labeled_c3d(tmp_path: Path, rng: np.random.Generator) -> None:
     write_labeled_c3d(path, labeling, capture)
     back = read_c3d(path)
     assert back.labels == ("P01:H", "P01:L", "P01:R", "P01:N")
-    assert back.units == "cm" and back.first_frame == 33 and back.frame_rate == 50.0
+    assert back.units == "cm"
+    assert back.first_frame == 33
+    assert back.frame_rate == 50.0
     dense, source = back.dense(), capture.dense()
     np.testing.assert_allclose(dense[:, 0], source[:, 0], rtol=1e-6)  # H = point 0
     np.testing.assert_allclose(dense[:6, 1], source[:6, 1], rtol=1e-6)

@@ -48,8 +48,8 @@ def test_read_nexus_csv(tmp_path: Path) -> None:
     missing = np.isnan(dense[..., 0])
     # Empty cells and (0, 0, 0) are missing.
     np.testing.assert_array_equal(
-        missing, [[False, False, True], [False, True, False], [False, False, True],
-                  [False, False, False]]
+        missing,
+        [[False, False, True], [False, True, False], [False, False, True], [False, False, False]],
     )
     # Alice:L has two fragments, *12 two fragments.
     np.testing.assert_array_equal(capture.fragment_point, [0, 1, 1, 2, 2])

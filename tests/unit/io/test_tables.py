@@ -33,8 +33,9 @@ def _trajectories(rng: np.random.Generator, n_frames: int = 30, n: int = 3) -> T
     source[:4, 1] = ABSENT
     positions[:4, 1] = np.nan
     n_markers = rng.integers(0, 5, size=(n_frames, n)).astype(np.int8)
-    return Trajectories(25.0, tuple(f"P{k + 1:02d}" for k in range(n)), positions, source,
-                        n_markers)
+    return Trajectories(
+        25.0, tuple(f"P{k + 1:02d}" for k in range(n)), positions, source, n_markers
+    )
 
 
 def test_trajectories_csv_round_trip(tmp_path: Path, rng: np.random.Generator) -> None:
@@ -42,17 +43,16 @@ def test_trajectories_csv_round_trip(tmp_path: Path, rng: np.random.Generator) -
     path = tmp_path / "trajectories.csv"
     write_trajectories_csv(path, traj, lane=CircleLane(2.0))
     lines = path.read_text().splitlines()
-    assert lines[0] == (
-        "participant,frame,time_s,x,y,z,source,n_markers,s_m,d_m,theta_rad,r_m"
-    )
+    assert lines[0] == ("participant,frame,time_s,x,y,z,source,n_markers,s_m,d_m,theta_rad,r_m")
     assert lines[1].startswith("P01,0,0.000000,2.000000,0.000000,")
     absent = lines[1 + 30]  # P02, frame 0
     assert absent.startswith("P02,0,0.000000,,,,absent,")
     assert absent.endswith(",,,,")
     row = lines[1 + 30 + 10].split(",")  # P02 frame 10
     theta, r = float(row[10]), float(row[11])
-    assert theta == pytest.approx(np.mod(np.arctan2(float(row[4]), float(row[3])), 2 * np.pi),
-                                  abs=1e-6)
+    assert theta == pytest.approx(
+        np.mod(np.arctan2(float(row[4]), float(row[3])), 2 * np.pi), abs=1e-6
+    )
     assert r == pytest.approx(2.0, abs=1e-6)
     back = read_trajectories_csv(path)
     assert back.participants == traj.participants
@@ -81,8 +81,9 @@ def test_markers_csv_round_trip(tmp_path: Path, rng: np.random.Generator) -> Non
     n = capture.n_fragments
     participant = rng.integers(0, 2, n)
     status = rng.integers(0, 3, n).astype(np.int8)
-    labeling = Labeling(capture, ("Alice", "Bob"), ("H", "L", "R", "N"), participant,
-                        rng.integers(0, 4, n), status)
+    labeling = Labeling(
+        capture, ("Alice", "Bob"), ("H", "L", "R", "N"), participant, rng.integers(0, 4, n), status
+    )
     path = tmp_path / "markers.csv"
     write_markers_csv(path, labeling)
     assert path.read_text().splitlines()[0] == (
@@ -97,8 +98,7 @@ def test_markers_csv_round_trip(tmp_path: Path, rng: np.random.Generator) -> Non
     labeled = status == 0
     assert list(table.status) == [("labeled", "ghost", "unassigned")[s] for s in status]
     assert set(table.participant[~labeled]) <= {""}
-    assert list(table.participant[labeled]) == [("Alice", "Bob")[p] for p in
-                                                participant[labeled]]
+    assert list(table.participant[labeled]) == [("Alice", "Bob")[p] for p in participant[labeled]]
 
 
 def test_pedpy_text_and_trajectory_data(tmp_path: Path, rng: np.random.Generator) -> None:
@@ -106,8 +106,9 @@ def test_pedpy_text_and_trajectory_data(tmp_path: Path, rng: np.random.Generator
         warnings.simplefilter("ignore", DeprecationWarning)
         pedpy = pytest.importorskip("pedpy")
     traj = _trajectories(rng)
-    traj = Trajectories(65.0533447265625, traj.participants, traj.positions, traj.source,
-                        traj.n_markers)
+    traj = Trajectories(
+        65.0533447265625, traj.participants, traj.positions, traj.source, traj.n_markers
+    )
     path = tmp_path / "trajectories.txt"
     write_pedpy_txt(path, traj)
     loaded = pedpy.load_trajectory_from_txt(trajectory_file=path)

@@ -249,3 +249,27 @@ def test_dense_trial_is_fast(rng):
     assert scores.right_participant >= 0.995
     assert scores.right_name >= 0.99
     assert elapsed < 20.0
+
+
+def test_empty_and_ghost_only_captures():
+    """No fragment, or a single short ghost: no participant found, nothing labeled."""
+    from crowdmocap.data import Capture
+
+    lane = CircleLane(2.0)
+    empty = Capture(
+        120.0,
+        100,
+        ("*0",),
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros((0, 3)),
+    )
+    assert label_capture(empty, lane).participants == ()
+    dense = np.full((100, 1, 3), np.nan)
+    dense[10:20, 0] = [2.0, 0.0, 1.4]
+    lone = Capture.from_dense(dense, ["*0"], 120.0, units="m")
+    result = label_capture(lone, lane, n_participants=2)
+    assert result.participants == ("P01", "P02")
+    assert result.status.tolist() == [STATUS_GHOST]
+    assert any(d.kind == "count" for d in result.decisions)

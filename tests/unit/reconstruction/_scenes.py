@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.data import MarkerSet
-from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.geometry.lane import CircleLane, Lane
 
 FloatArray = NDArray[np.float64]
 
@@ -25,7 +25,7 @@ FloatArray = NDArray[np.float64]
 class RingTrial:
     """A simulated trial: full and degraded markers, and the truth."""
 
-    lane: CircleLane
+    lane: Lane
     full: MarkerSet
     markers: MarkerSet
     truth: FloatArray  # (n_frames, n_participants, 3)
@@ -65,13 +65,15 @@ def make_ring_trial(
     tau: float = 1.0,
     gait: bool = True,
     stop: tuple[int, float, float] | None = None,
+    lane: Lane | None = None,
 ) -> RingTrial:
     """Simulate a labeled ring trial.
 
     ``stop = (person, start_s, duration_s)`` makes one person (and, through the
-    wave, nobody else) stand still for a while.
+    wave, nobody else) stand still for a while. ``lane`` replaces the circle of
+    ``radius`` (e.g. an oval).
     """
-    lane = CircleLane(radius)
+    lane = lane if lane is not None else CircleLane(radius)
     n_frames = round(seconds * frame_rate)
     dt = 1.0 / frame_rate
     t = np.arange(n_frames) * dt
@@ -85,7 +87,8 @@ def make_ring_trial(
         ramp = np.clip(np.minimum(t - start, start + duration - t) / 0.5, 0, 1)
         v[:, who] *= 1 - ramp
     s = s0 + direction * np.concatenate((np.zeros((1, n_people)), np.cumsum(v[:-1] * dt, 0)))
-    heading = direction * np.pi / 2 + s / radius  # tangent angle (ccw + pi/2)
+    tangent = lane.tangent(s) * direction
+    heading = np.arctan2(tangent[..., 1], tangent[..., 0])
     f_step = rng.uniform(1.8, 2.0, n_people)
     g = 1.0 if gait else 0.0
     ph = rng.uniform(0, 2 * np.pi, (3, n_people))

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from crowdmocap.data import SOURCES, MarkerSet
 from crowdmocap.errors import ConfigError
-from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.geometry.lane import CircleLane, OvalLane
 from crowdmocap.reconstruction import (
     EstimationOptions,
     estimate_trajectories,
@@ -153,3 +153,28 @@ def test_estimation_is_fast_enough(rng):
     start = time.process_time()
     estimate_trajectories(trial.markers, trial.lane)
     assert time.process_time() - start < 5.0
+
+
+@pytest.mark.parametrize("orientation", ["lane", "velocity"])
+def test_oval_lane(rng, orientation):
+    trial = make_ring_trial(rng, n_people=12, seconds=20, a=0.5, tau=1.0, lane=OvalLane(4.0, 2.0))
+    options = EstimationOptions(orientation=orientation)
+    traj = estimate_trajectories(trial.markers, trial.lane, options=options)
+    error = horizontal_error(trial.truth, traj.positions)
+    assert error.mean() < 0.01
+    assert error.max() < 0.15
+
+
+@pytest.mark.parametrize(("wave", "expected"), [(0.4, "neighbours"), (0.0, "lane")])
+def test_self_calibration_picks_the_better_bridge(rng, wave, expected):
+    """Hidden 3-s trial ends: neighbours win in a strong jam wave, the lane at constant speed."""
+    trial = make_ring_trial(rng, n_people=12, seconds=30, speed_wave=wave, wave_period_s=8.0)
+    positions = np.array(trial.markers.positions)
+    positions[:300, ::2] = np.nan
+    positions[-300:, 1::2] = np.nan
+    ms = trial.markers.with_positions(positions)
+    traj, report = estimate_trajectories_with_report(ms, trial.lane)
+    assert report.calibration is not None
+    assert report.calibration.choose(3.0, end=True) == expected
+    error = horizontal_error(trial.truth, traj.positions)
+    assert error.max() < 0.3

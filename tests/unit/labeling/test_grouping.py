@@ -1,0 +1,113 @@
+"""Grouping fragments by participant: the paper's rules, made safe, indexed by time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.labeling._tables import SampleTable
+from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
+from crowdmocap.labeling.options import LabelingOptions
+
+from ._scenes import make_scene, single_file
+
+LANE = CircleLane(2.0)
+
+
+def _capture(tracks: list[tuple[int, np.ndarray]], n_frames: int) -> Capture:
+    """One point per (start, positions) track."""
+    dense = np.full((n_frames, len(tracks), 3), np.nan)
+    for k, (start, pos) in enumerate(tracks):
+        dense[start : start + len(pos), k] = pos
+    return Capture.from_dense(dense, [f"*{k}" for k in range(len(tracks))], 120.0, units="m")
+
+
+def _walker(s0: float, n: int, *, lateral: float = 0.0, z: float = 1.4, speed: float = 1.0):
+    s = s0 + speed * np.arange(n) / 120
+    xy = LANE.from_lane(s, np.full(n, lateral))
+    return np.column_stack((xy, np.full(n, z)))
+
+
+def _static_marker(s: float, n: int, *, z: float = 1.4) -> np.ndarray:
+    xy = LANE.from_lane(np.full(n, s), np.zeros(n))
+    return np.column_stack((xy, np.full(n, z)))
+
+
+def test_pair_statistics_are_exact():
+    """Two markers 0.1 m apart along the lane, 0.1 m apart in height, on 240 frames."""
+    a = _walker(1.0, 240, z=1.4)
+    b = _walker(1.1, 240, z=1.5)
+    cap = _capture([(0, a), (0, b)], 240)
+    table = SampleTable.build(cap, LANE)
+    pairs = find_fragment_pairs(cap, table, eligible=np.ones(2, bool), options=LabelingOptions())
+    assert pairs.n_pairs == 1
+    assert pairs.n_close[0] == pairs.n_overlap[0] == 80  # every 3rd frame of 240
+    assert np.isclose(pairs.mean_ds[0], 0.1, atol=1e-9)
+    assert pairs.std_distance[0] < 1e-6
+
+
+def test_far_fragments_are_never_compared(rng):
+    """Fragments never within the window on one frame give no pair (no all-pairs)."""
+    s, d = single_file(20, 4.0, rng=rng)
+    scene = make_scene(s, d, rng=rng, loss=0.3)
+    cap = scene.capture
+    table = SampleTable.build(cap, LANE)
+    pairs = find_fragment_pairs(
+        cap, table, eligible=np.ones(cap.n_fragments, bool), options=LabelingOptions()
+    )
+    all_pairs = cap.n_fragments * (cap.n_fragments - 1) // 2
+    assert pairs.n_pairs < all_pairs / 10
+    # Every pair found is close along the lane on at least one frame.
+    assert np.all(pairs.n_close >= 1)
+
+
+def test_group_never_holds_more_than_four_markers():
+    """Five markers riding together: a group holds at most four at once."""
+    tracks = [(0, _walker(1.0 + 0.02 * k, 360, z=1.3 + 0.05 * k)) for k in range(5)]
+    cap = _capture(tracks, 360)
+    table = SampleTable.build(cap, LANE)
+    result = group_fragments(cap, table, eligible=np.ones(5, bool), options=LabelingOptions())
+    sizes = np.bincount(result.group)
+    assert sizes.max() <= 4
+    assert sizes.sum() == 5
+    assert result.refused.shape[0] >= 1
+    assert result.merges.shape[0] == 5 - sizes.size
+    assert np.all(result.merges[:, 2] < 0.2)
+
+
+def test_reflection_beside_a_standing_walker_does_not_chain_its_markers():
+    """A reflection sits beside a walker standing still; then the walker leaves.
+
+    The reflection passes the pair rule with the marker seen only while standing, and
+    that marker with the walker's other marker; a group needs every pair of members
+    seen together to pass (complete linkage), so the reflection and the marker that
+    walks away are never grouped.
+    """
+    n = 600
+    reflection = _static_marker(3.0, n)
+    standing = _static_marker(3.05, 200, z=1.5)
+    leaving = np.concatenate((_static_marker(3.08, 200, z=1.3), _walker(3.08, 400)))
+    cap = _capture([(0, reflection), (0, standing), (0, leaving)], n)
+    table = SampleTable.build(cap, LANE)
+    result = group_fragments(cap, table, eligible=np.ones(3, bool), options=LabelingOptions())
+    assert result.group[0] != result.group[2]
+    assert result.refused.shape[0] >= 1
+
+
+def test_forbidden_pair_is_kept_apart():
+    """A forbidden pair (user override) never shares a group."""
+    a = _walker(1.0, 240)
+    b = _walker(1.05, 240, z=1.6)
+    cap = _capture([(0, a), (0, b)], 240)
+    table = SampleTable.build(cap, LANE)
+    free = group_fragments(cap, table, eligible=np.ones(2, bool), options=LabelingOptions())
+    assert free.group[0] == free.group[1]
+    kept = group_fragments(
+        cap,
+        table,
+        eligible=np.ones(2, bool),
+        options=LabelingOptions(),
+        forbidden=frozenset({(0, 1)}),
+    )
+    assert kept.group[0] != kept.group[1]

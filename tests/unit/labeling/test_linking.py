@@ -1,0 +1,71 @@
+"""Linking groups across gaps: extrapolation, global assignment, order, the count."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.labeling import LabelingOptions, label_capture
+from crowdmocap.labeling.linking import _match, estimate_participant_count
+
+from ._metrics import score_scene
+from ._scenes import make_scene, single_file
+
+LANE = CircleLane(2.0)
+
+
+def test_count_of_distinct_tracks():
+    """Three walkers seen throughout; a fourth split in two unlinked pieces with a gap,
+    and a fifth whose two overlapping pieces ride together: the count is 5."""
+    n = 1000
+    t = np.arange(n) / 120
+    pos = np.full((n, 7), np.nan)
+    for k in range(3):
+        pos[:, k] = 2.0 * k + t
+    pos[:400, 3] = 7.0 + t[:400]
+    pos[500:, 4] = 7.0 + t[500:]
+    pos[:, 5] = 9.0 + t
+    pos[200:600, 6] = 9.05 + t[200:600]
+    count, info = estimate_participant_count(pos, LANE.length)
+    assert count == 5
+    assert "distinct" in str(info["method"])
+
+
+def test_global_assignment_prefers_the_cheaper_pairing():
+    """Two ends, two starts: the matching takes the pairing of least total cost."""
+    before = np.array([0, 0, 1, 1])
+    after = np.array([2, 3, 2, 3])
+    cost = np.array([0.1, 0.2, 0.15, 0.5])
+    chosen = _match(4, before, after, cost, 0.35)
+    assert chosen.tolist() == [False, True, True, False]
+
+
+def test_no_link_when_every_candidate_is_too_costly():
+    """A candidate costing more than two unlinked ends is refused."""
+    chosen = _match(2, np.array([0]), np.array([1]), np.array([0.9]), 0.35)
+    assert chosen.tolist() == [False]
+
+
+def test_paper_linear_extrapolation(rng):
+    """The paper's linear extrapolation links walkers across short whole-body gaps."""
+    s, d = single_file(10, 12.0, rng=rng)
+    hidden = np.zeros(s.shape, dtype=bool)
+    hidden[300:480, 2] = True  # 1.5 s
+    scene = make_scene(s, d, rng=rng, loss=0.15, hidden=hidden)
+    options = LabelingOptions(link_predictor="linear")
+    result = label_capture(scene.capture, LANE, n_participants=10, options=options)
+    assert score_scene(scene, result).right_participant >= 0.999
+
+
+def test_link_decisions_report_cost_and_runner_up(rng):
+    """Every link in ``decisions`` carries its cost and a runner-up cost."""
+    s, d = single_file(16, 10.0, rng=rng)
+    hidden = np.zeros(s.shape, dtype=bool)
+    hidden[300:560, 5] = True
+    scene = make_scene(s, d, rng=rng, loss=0.3, hidden=hidden)
+    result = label_capture(scene.capture, LANE, n_participants=16)
+    for decision in result.decisions:
+        if decision.kind == "link":
+            assert decision.runner_up is not None
+            assert decision.cost <= decision.runner_up + 0.15
+    assert result.info["n_links"] >= 1

@@ -1,0 +1,70 @@
+"""Marker naming (H, L, R, N) and the splitting of fragments that jump."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdmocap.data import Capture
+from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.labeling import LabelingOptions, label_capture
+from crowdmocap.labeling.naming import find_jumps, split_jumps
+
+from ._metrics import score_scene
+from ._scenes import make_scene, single_file
+
+LANE = CircleLane(2.0)
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_n_and_r_told_apart(rng, direction):
+    """N (inner right shoulder) and R (outer) sit 10 cm apart: no swap in a clean scene.
+
+    With 30 % loss, most frames show only some of the four markers: the body centre
+    comes from the markers named so far, smoothed over time.
+    """
+    s, d = single_file(8, 10.0, rng=rng, direction=direction)
+    scene = make_scene(s, d, rng=rng, direction=direction, loss=0.3)
+    result = label_capture(scene.capture, LANE, n_participants=8)
+    scores = score_scene(scene, result)
+    assert scores.right_name_strict >= 0.995
+
+
+def test_l_is_on_the_left_of_the_walking_direction(rng):
+    """Clockwise walkers have L on the outside of the ring (larger radius)."""
+    s, d = single_file(4, 6.0, rng=rng, direction=-1.0)
+    scene = make_scene(s, d, rng=rng, direction=-1.0, loss=0.0)
+    result = label_capture(scene.capture, LANE, n_participants=4)
+    cap = result.capture
+    radius = {}
+    for name in ("L", "R"):
+        frags = np.flatnonzero(result.marker == result.markers.index(name))
+        rows = np.concatenate(
+            [np.arange(cap.fragment_offset[f], cap.fragment_offset[f + 1]) for f in frags]
+        )
+        radius[name] = np.hypot(cap.samples[rows, 0], cap.samples[rows, 1]).mean()
+    assert radius["L"] > radius["R"]
+
+
+def test_find_and_split_jumps():
+    """A 20 cm step between two frames splits the fragment; rows stay in order."""
+    pos = np.zeros((10, 1, 3))
+    pos[:, 0, 0] = np.arange(10) * 0.01
+    pos[6:, 0, 1] = 0.2
+    cap = Capture.from_dense(pos, ["*0"], 120.0, units="m")
+    options = LabelingOptions()
+    assert find_jumps(cap, options).tolist() == [6]
+    split, parent = split_jumps(cap, options)
+    assert split.n_fragments == 2
+    assert split.fragment_start.tolist() == [0, 6]
+    assert parent.tolist() == [0, 0]
+    np.testing.assert_array_equal(split.samples, cap.samples)
+
+
+def test_no_jump_in_a_smooth_fragment():
+    """Walking speed (1 cm per frame) never splits a fragment."""
+    pos = np.zeros((50, 1, 3))
+    pos[:, 0, 0] = np.arange(50) * 0.012
+    cap = Capture.from_dense(pos, ["*0"], 120.0, units="m")
+    split, _ = split_jumps(cap, LabelingOptions())
+    assert split is cap
