@@ -31,6 +31,22 @@ def _self_peak_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
+def _patch_c3d_counts(c3d: Any) -> None:
+    """Make the c3d package's point and analog counts Python ints.
+
+    c3d 0.6 returns ``POINT:USED`` as a numpy ``uint16`` and computes the bytes per
+    frame from it; under numpy 2 that product stays ``uint16`` and wraps past 65535, so
+    a float file of more than 4095 points cannot be streamed (``buffer is smaller than
+    requested size``). The streaming loop is otherwise unchanged.
+    """
+    reader = c3d.Reader
+    for name in ("point_used", "analog_used"):
+        original = getattr(reader, name, None)
+        if isinstance(original, property) and original.fget is not None:
+            getter = original.fget
+            setattr(reader, name, property(lambda self, getter=getter: int(getter(self))))
+
+
 def c3d_stream(path: str) -> dict[str, Any]:
     """Stream every frame of a C3D file with the ``c3d`` package (imports included)."""
     start = time.perf_counter()
@@ -38,6 +54,7 @@ def c3d_stream(path: str) -> dict[str, Any]:
 
     import c3d
 
+    _patch_c3d_counts(c3d)
     imported = time.perf_counter()
     n_frames = 0
     with open(path, "rb") as handle, warnings.catch_warnings():

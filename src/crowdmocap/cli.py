@@ -11,12 +11,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 from crowdmocap import __version__
+from crowdmocap.console import Console
 from crowdmocap.errors import CrowdMocapError
 
 PROG = "crowdmocap"
@@ -28,49 +28,6 @@ EXAMPLES = """examples:
   crowdmocap inspect trial.c3d --json
   crowdmocap evaluate labeling trial.truth trial_out
 """
-
-
-class _Console:
-    """Messages for a person: quiet with -q, more with -v, progress only on a terminal."""
-
-    def __init__(self, verbosity: int, stream: TextIO | None = None) -> None:
-        self.verbosity = verbosity
-        self.stream: TextIO = stream if stream is not None else sys.stderr
-        self.tty = self.stream.isatty()
-        self._stage: str | None = None
-        self._start = 0.0
-
-    def info(self, text: str) -> None:
-        if self.verbosity >= 0:
-            print(text, file=self.stream)
-
-    def debug(self, text: str) -> None:
-        if self.verbosity >= 1:
-            print(text, file=self.stream)
-
-    def stage(self, name: str) -> None:
-        """Show the stage that starts (on a terminal) and how long the last one took."""
-        now = time.perf_counter()
-        if self._stage is not None and self.verbosity >= 1:
-            print(f"  {self._stage:<10} {now - self._start:7.2f} s", file=self.stream)
-        self._stage, self._start = name, now
-        if self.tty and self.verbosity >= 0:
-            self.stream.write(f"\r\x1b[K{PROG}: {name}...")
-            self.stream.flush()
-
-    def clear(self) -> None:
-        """Erase the progress line, if any."""
-        if self.tty and self._stage is not None:
-            self.stream.write("\r\x1b[K")
-            self.stream.flush()
-        self._stage = None
-
-    def done(self) -> None:
-        self.stage("done")
-        if self.tty and self.verbosity >= 0:
-            self.stream.write("\r\x1b[K")
-            self.stream.flush()
-        self._stage = None
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -220,7 +177,7 @@ def _load_config(args: argparse.Namespace) -> Any:
     return replace(config, **changes) if changes else config
 
 
-def _cmd_reconstruct(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_reconstruct(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.pipeline import reconstruct
 
     config = _load_config(args)
@@ -268,7 +225,7 @@ def summary_table(result: Any) -> str:
     return "\n".join(lines)
 
 
-def _cmd_inspect(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_inspect(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.io import inspect_capture
 
     info = inspect_capture(args.input, units=args.units)
@@ -281,31 +238,31 @@ def _cmd_inspect(args: argparse.Namespace, console: _Console) -> int:
     return 0
 
 
-def _cmd_simulate(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_simulate(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.simulation.cli_args import run_simulate
 
     return int(run_simulate(args))
 
 
-def _cmd_evaluate_robustness(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_evaluate_robustness(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.evaluation.commands import run_robustness
 
     return int(run_robustness(args, console.info))
 
 
-def _cmd_evaluate_overall(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_evaluate_overall(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.evaluation.commands import run_overall
 
     return int(run_overall(args, console.info))
 
 
-def _cmd_evaluate_labeling(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_evaluate_labeling(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.evaluation.commands import run_labeling
 
     return int(run_labeling(args, console.info))
 
 
-def _cmd_batch(args: argparse.Namespace, console: _Console) -> int:
+def _cmd_batch(args: argparse.Namespace, console: Console) -> int:
     from crowdmocap.batch import run_batch_command
 
     return int(run_batch_command(args, console.info))
@@ -315,8 +272,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    console = _Console(_verbosity(args))
-    func: Callable[[argparse.Namespace, _Console], int] = args.func
+    stages = ("read", "align", "label", "estimate", "write")
+    console = Console(_verbosity(args), stages=stages if args.command == "reconstruct" else ())
+    func: Callable[[argparse.Namespace, Console], int] = args.func
     try:
         return func(args, console)
     except CrowdMocapError as exc:

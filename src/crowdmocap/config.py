@@ -89,7 +89,9 @@ class Config:
         """Return the paper's method as published (section 3, parameters of 4.1)."""
         base = cls(
             method="paper",
-            labeling=LabelingOptions(ghost_rule="duration", ghost_min_duration_s=1.0),
+            labeling=LabelingOptions(
+                ghost_rule="duration", ghost_min_duration_s=1.0, link_predictor="linear"
+            ),
             lane=LaneOptions(shape="circle", floor="regression"),
         )
         return replace(base, **changes)

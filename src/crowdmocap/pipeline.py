@@ -10,7 +10,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +98,27 @@ class _Stages:
                 self.warnings.append(text)
 
 
+def _marker_groups(labeling: Labeling) -> np.ndarray:
+    """One id per fragment for each participant's marker, -1 where not labeled."""
+    labeled = labeling.status == STATUS_LABELED
+    ids = labeling.participant * len(labeling.markers) + labeling.marker
+    return np.where(labeled, ids, -1).astype(np.int64)
+
+
+def _relabel(labeling: Labeling, capture: Capture) -> Labeling:
+    """The same decisions over another capture of the same fragments (e.g. aligned)."""
+    return Labeling(
+        capture,
+        labeling.participants,
+        labeling.markers,
+        labeling.participant,
+        labeling.marker,
+        labeling.status,
+        labeling.decisions,
+        labeling.info,
+    )
+
+
 def _pad_participants(labeling: Labeling, wanted: int, warn: list[str]) -> Labeling:
     """Give a raw trial's labeling exactly ``wanted`` participants (``P01``...)."""
     found = len(labeling.participants)
@@ -115,16 +136,7 @@ def _pad_participants(labeling: Labeling, wanted: int, warn: list[str]) -> Label
         f"Only {found} of the {wanted} participants given by --participants were found; "
         f"the others are reported as absent."
     )
-    return Labeling(
-        labeling.capture,
-        names,
-        labeling.markers,
-        labeling.participant,
-        labeling.marker,
-        labeling.status,
-        labeling.decisions,
-        labeling.info,
-    )
+    return replace(labeling, participants=names)
 
 
 def run_reconstruction(
@@ -173,19 +185,11 @@ def run_reconstruction(
         )
     with stages.stage("align"):
         given = labeling_from_labels(capture, markers=config.markers)
-        alignment, lane = align_capture(capture, options=config.lane)
+        groups = None if given is None else _marker_groups(given)
+        alignment, lane = align_capture(capture, options=config.lane, groups=groups)
         aligned = capture.with_samples(alignment.apply(capture.samples))
     if given is not None:
-        labeling = Labeling(
-            aligned,
-            given.participants,
-            given.markers,
-            given.participant,
-            given.marker,
-            given.status,
-            given.decisions,
-            given.info,
-        )
+        labeling = _relabel(given, aligned)
         if config.participants is not None and config.participants != len(labeling.participants):
             raise InvalidDataError(
                 f"Expected {config.participants} participants (--participants), but the "
@@ -206,6 +210,16 @@ def run_reconstruction(
             )
         if config.participants is not None:
             labeling = _pad_participants(labeling, config.participants, stages.warnings)
+        if config.lane.floor == "robust":
+            # Level the floor again, now that every fragment's marker is known: all the
+            # fragments of one marker share one height, which pins the tilt down even
+            # when fragments are short or people stand still.
+            with stages.stage("align"):
+                split = labeling.capture.with_samples(capture.samples)
+                alignment, lane = align_capture(
+                    split, options=config.lane, groups=_marker_groups(labeling)
+                )
+                labeling = _relabel(labeling, split.with_samples(alignment.apply(split.samples)))
     if not labeling.participants:
         raise InvalidDataError(
             "No participant could be found in the capture.",
@@ -438,7 +452,7 @@ def reconstruct(
     if overrides_path is not None:
         from crowdmocap.labeling.overrides import load_overrides
 
-        overrides = load_overrides(overrides_path)
+        overrides = load_overrides(overrides_path, markers=config.markers)
     if on_stage is not None:
         on_stage("read")
     start = time.perf_counter()

@@ -139,7 +139,9 @@ def bench_dir() -> Path:
 def results_path() -> Path:
     """Where the results JSON goes."""
     env = os.environ.get("CROWDMOCAP_BENCH_RESULTS")
-    return Path(env) if env else REPO / "docs" / "performance.json"
+    if env:
+        return Path(env)
+    return bench_dir() / "results-quick.json" if QUICK else REPO / "docs" / "performance.json"
 
 
 def missing_pipeline() -> str | None:
@@ -282,12 +284,22 @@ def machine() -> dict[str, Any]:
 
 
 class Results:
-    """Measurements of this session, saved to JSON after each trial."""
+    """Measurements, saved to JSON after each trial.
+
+    The trials of an earlier run in the same file are kept unless measured again
+    (each trial records when it was measured), so a run of a few trials (``-k``)
+    updates the table without losing the others.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.trials: dict[str, dict[str, Any]] = {}
         self.scaling: dict[str, Any] = {}
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            earlier = json.loads(path.read_text())
+            names = {spec.name for spec in SPECS}
+            self.trials = {k: v for k, v in earlier["trials"].items() if k in names}
+            self.scaling = dict(earlier.get("scaling") or {})
 
     def save(self) -> None:
         content = {
@@ -299,7 +311,7 @@ class Results:
                 "goal_peak_over_file": GOAL_PEAK_OVER_FILE,
                 "max_scaling_exponent": MAX_SCALING_EXPONENT,
             },
-            "trials": self.trials,
+            "trials": {s.name: self.trials[s.name] for s in SPECS if s.name in self.trials},
             "scaling": self.scaling,
         }
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -385,6 +397,7 @@ def measure_trial(spec: TrialSpec, path: Path, work: Path, benchmark: Any) -> di
         / statistics.median(f["process_cpu_seconds"] for f in floors),
         "peak_over_file": command_peak / file_bytes,
         "rounds": rounds,
+        "measured_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     benchmark.extra_info.update(
         {k: v for k, v in result.items() if not isinstance(v, dict | list)}

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from bench_support import REPO, Results, missing_pipeline, results_path
+from bench_support import QUICK, REPO, Results, missing_pipeline, results_path
 
 
 @pytest.fixture(scope="session")
@@ -25,7 +25,7 @@ def results() -> Iterator[Results]:
     yield store
     if store.trials:
         store.save()
-        if os.environ.get("CROWDMOCAP_BENCH_DOCS", "1") != "0":
+        if os.environ.get("CROWDMOCAP_BENCH_DOCS", "0" if QUICK else "1") != "0":
             _refresh_docs(store.path)
 
 

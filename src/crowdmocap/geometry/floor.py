@@ -21,6 +21,7 @@ each piece with its own intercept.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,12 @@ _HEIGHT_JUMP_M = 0.05
 _SCALE_ITERATIONS = 4
 #: Smallest robust noise scale in metres (keeps noise-free scenes well posed).
 _MIN_SCALE_M = 1e-4
+#: Root-mean-square horizontal travel of the samples within their fragments below which
+#: the crowd does not move (measurement noise only, about 1 mm): the fixed-effects fit
+#: then fits noise, and the plane through all samples is used instead (issue 7).
+_MIN_TRAVEL_M = 0.02
+#: ... provided the still markers spread over the floor in two directions (metres).
+_MIN_STILL_SPREAD_M = 0.5
 #: Range of plausible median marker heights for the ``"origin"`` rule, metres.
 _PLAUSIBLE_MEDIAN_M = (0.8, 2.2)
 
@@ -169,8 +176,8 @@ def _fixed_effects_slopes(
             raise EstimationError(
                 "Cannot level the floor: the markers do not travel horizontally in two "
                 f"directions (mean within-fragment spread {np.sqrt(spread):.3g} m).",
-                hint="give a capture where people walk along the lane, or set "
-                'lane.floor = "regression"',
+                hint="give a capture where people walk along the lane (check its units, "
+                '--units mm|cm|m), or set lane.floor = "regression"',
             )
         new = np.linalg.solve(normal_matrix, rhs)
         residual = zt - new[0] * xt - new[1] * yt
@@ -184,6 +191,17 @@ def _fixed_effects_slopes(
         if converged:
             break
     return float(slopes[0]), float(slopes[1]), scale
+
+
+def _within_group_travel(xy: FloatArray, group: IntArray) -> float:
+    """Root-mean-square horizontal distance of samples from their group's mean, metres.
+
+    ``group`` must be non-decreasing and numbered from 0.
+    """
+    counts = np.bincount(group)
+    means = np.stack([np.bincount(group, xy[:, k]) for k in range(2)], axis=1)
+    centred = xy - np.repeat(means / np.maximum(counts, 1)[:, None], counts, axis=0)
+    return float(np.sqrt(np.mean(np.sum(centred * centred, axis=1))))
 
 
 def _regression_slopes(xyz: FloatArray) -> tuple[float, float, float]:
@@ -273,6 +291,12 @@ def fit_floor_details(
     ------
     EstimationError
         When the capture holds too few samples, or they do not move horizontally.
+
+    Warns
+    -----
+    UserWarning
+        When the robust method is asked for but the markers barely move (a crowd
+        standing still): the plane through all samples is used instead.
     """
     if capture.n_samples < 10:
         raise EstimationError(
@@ -284,6 +308,7 @@ def fit_floor_details(
     xyz = np.asarray(capture.samples[rows], dtype=np.float64)
     # Centre for conditioning; slopes do not change.
     xyz = xyz - np.median(xyz, axis=0)
+    method = options.floor
     if options.floor == "regression":
         a, b, scale = _regression_slopes(xyz)
         n_fragments = capture.n_fragments
@@ -301,7 +326,30 @@ def fit_floor_details(
         kept, kept_xyz = fragment[keep], xyz[keep]
         group = _height_groups(kept, kept_xyz[:, 2], groups, capture.n_fragments)
         order = np.argsort(group, kind="stable")
-        a, b, scale = _fixed_effects_slopes(kept_xyz[order], group[order])
+        travel = _within_group_travel(kept_xyz[order, :2], group[order])
+        across = float(np.sqrt(max(np.linalg.eigvalsh(np.cov(xyz[:, :2].T))[0], 0.0)))
+        if travel < _MIN_TRAVEL_M and across < _MIN_STILL_SPREAD_M:
+            raise EstimationError(
+                "Cannot level the floor: the markers do not travel horizontally in two "
+                f"directions (root-mean-square travel {travel:.3g} m within fragments, "
+                f"spread {across:.3g} m across the capture).",
+                path=capture.source or None,
+                hint="give a capture where people walk along the lane (check its units, "
+                "--units mm|cm|m)",
+            )
+        if travel < _MIN_TRAVEL_M:
+            warnings.warn(
+                f"The markers barely move (root-mean-square travel {travel:.3g} m within "
+                "their fragments): the floor is levelled by one plane through all the "
+                "samples (the paper's regression), which is tilted when the people do not "
+                "stand all around the lane.",
+                UserWarning,
+                stacklevel=2,
+            )
+            a, b, scale = _regression_slopes(xyz)
+            method = "regression"
+        else:
+            a, b, scale = _fixed_effects_slopes(kept_xyz[order], group[order])
         n_fragments = int(group.max()) + 1
     normal = np.array([-a, -b, 1.0]) / np.sqrt(1.0 + a * a + b * b)
     rotation = rotation_to_vertical(normal)
@@ -315,7 +363,7 @@ def fit_floor_details(
         normal=normal,
         slopes=(a, b),
         tilt_deg=tilt,
-        method=options.floor,
+        method=method,
         height_rule=rule,
         residual_scale=scale,
         n_samples=int(rows.size),

@@ -355,7 +355,8 @@ def fit_lane_details(xy: FloatArray, *, options: LaneOptions) -> LaneFit:
         raise EstimationError(
             "Cannot fit a lane: the horizontal positions do not surround a centre "
             f"(spread {spread[0]:.3g} m across their main direction, expected a closed lane).",
-            hint="give lane.center and lane.radius in the configuration",
+            hint="check the units (--units mm|cm|m), or give lane.center and lane.radius "
+            "in the configuration",
         )
     shape = options.shape
     if shape == "auto" and options.straight_length is not None:

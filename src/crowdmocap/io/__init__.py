@@ -14,7 +14,7 @@ Writing
 """
 
 from crowdmocap.io.c3d_layout import TruncatedDataWarning
-from crowdmocap.io.c3d_reader import read_c3d
+from crowdmocap.io.c3d_reader import NonFiniteSamplesWarning, read_c3d
 from crowdmocap.io.c3d_writer import write_c3d
 from crowdmocap.io.capture import (
     INSPECT_KEYS,
@@ -38,6 +38,7 @@ from crowdmocap.io.units import UnitsWarning
 __all__ = [
     "INSPECT_KEYS",
     "MarkersTable",
+    "NonFiniteSamplesWarning",
     "TruncatedDataWarning",
     "UnitsWarning",
     "inspect_capture",

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import struct
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -34,7 +35,12 @@ from crowdmocap.io.c3d_layout import (
 )
 from crowdmocap.io.units import resolve_units, unit_factor
 
-__all__ = ["read_c3d", "read_c3d_layout"]
+__all__ = ["NonFiniteSamplesWarning", "read_c3d", "read_c3d_layout"]
+
+
+class NonFiniteSamplesWarning(UserWarning):
+    """Samples marked valid hold infinite coordinates; they are read as missing."""
+
 
 #: Bytes of the file decoded at once.
 CHUNK_BYTES = 1 << 24
@@ -134,8 +140,11 @@ def _chunks(
 
 def _valid_samples(
     values: NDArray[Any],
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[Any]]:
-    """``(points, frames, xyz)`` of the valid samples of a chunk, point-major.
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[Any], int]:
+    """``(points, frames, xyz, n_infinite)`` of the valid samples of a chunk, point-major.
+
+    ``n_infinite`` counts the samples whose residual says valid but whose coordinates
+    are infinite (corrupted data): they are read as missing, like NaN coordinates.
 
     The residual word is tested on every sample; coordinates are gathered (with one
     flat ``take``) and tested only where it is not negative: in a raw trial most
@@ -157,8 +166,11 @@ def _valid_samples(
     first = frames * (values.strides[0] // word) + points * (values.strides[1] // word)
     xyz = np.take(flat, first[:, None] + np.arange(3))
     x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    keep = ((x != 0) | (y != 0) | (z != 0)) & np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
-    return points[keep], frames[keep], xyz[keep]
+    finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+    keep = ((x != 0) | (y != 0) | (z != 0)) & finite
+    # NaN is a common way of writing a missing sample; an infinity is corrupted data.
+    infinite = np.count_nonzero(np.isinf(x) | np.isinf(y) | np.isinf(z))
+    return points[keep], frames[keep], xyz[keep], int(infinite)
 
 
 def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Capture:
@@ -190,6 +202,9 @@ def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Captu
     -----
     UnitsWarning
         When the file gives no known unit and ``units`` is not given (mm is assumed).
+    NonFiniteSamplesWarning
+        When samples marked valid hold infinite coordinates (read as missing; NaN
+        coordinates are a usual way of writing a missing sample and are not reported).
     """
     layout = read_c3d_layout(path)
     name = str(path)
@@ -202,11 +217,13 @@ def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Captu
     # place in the point-major fragment blocks is known once every point's count is.
     parts: list[tuple[NDArray[Any], NDArray[Any], NDArray[Any], NDArray[np.int64]]] = []
     seen = np.zeros(n_points, dtype=np.int64)
+    n_infinite = 0
     try:
         with Path(path).open("rb") as handle:
             if n_points and n_frames:
                 for frame, values in _chunks(handle, layout, frames_per_chunk):
-                    points, frames, xyz = _valid_samples(values)
+                    points, frames, xyz, bad = _valid_samples(values)
+                    n_infinite += bad
                     in_chunk = np.bincount(points, minlength=n_points).astype(np.int64)
                     parts.append(
                         (frames.astype(np.int32) + np.int32(frame), xyz, seen.copy(), in_chunk)
@@ -216,6 +233,13 @@ def read_c3d(path: str | os.PathLike[str], *, units: str | None = None) -> Captu
         raise InvalidFileError(exc.message, path=name, hint=exc.hint) from exc
     except OSError as exc:
         raise InvalidFileError(f"Cannot read the file: {exc.strerror or exc}", path=name) from exc
+    if n_infinite:
+        warnings.warn(
+            f"{name}: {n_infinite} samples marked valid have infinite coordinates "
+            "(corrupted data); they are read as missing",
+            NonFiniteSamplesWarning,
+            stacklevel=2,
+        )
     base = np.concatenate(([0], np.cumsum(seen)))
     n_samples = int(base[-1])
     samples = np.empty((n_samples, 3), dtype=np.float64)

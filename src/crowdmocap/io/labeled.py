@@ -28,6 +28,7 @@ def _check_no_overlap(
     names: NDArray[np.int64],
     labels: tuple[str, ...],
     what: str,
+    path: str | None = None,
 ) -> None:
     """Raise when two fragments with the same key share a frame.
 
@@ -42,9 +43,14 @@ def _check_no_overlap(
         if clash.size:
             later = rows[clash[0] + 1]
             earlier = rows[: clash[0] + 1][np.argmax(stop[rows[: clash[0] + 1]] > start[later])]
+            first, second = int(names[earlier]), int(names[later])
+            if first != second and labels[first] == labels[second]:
+                which = f"Points {first} and {second}, both labeled {labels[first]!r},"
+            else:
+                which = f"Points {labels[first]!r} and {labels[second]!r} both"
             raise InvalidDataError(
-                f"Points {labels[names[earlier]]!r} and {labels[names[later]]!r} both hold "
-                f"{what} at frame {int(start[later])}.",
+                f"{which} hold {what} at frame {int(start[later])}.",
+                path=path,
                 hint="remove or relabel one of them in the capture software so that points "
                 "with the same subject and marker never overlap in time",
             )
@@ -96,6 +102,7 @@ def labeling_from_labels(
             capture.fragment_point[rows],
             capture.labels,
             "the same subject and marker",
+            capture.source or None,
         )
     return Labeling(
         capture=capture,

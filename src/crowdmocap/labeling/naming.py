@@ -100,6 +100,29 @@ def _smooth_columns(values: FloatArray, weight: FloatArray, half: int) -> FloatA
         return np.where(total > 0, (num[hi] - num[lo]) / np.maximum(total, 1e-12), np.nan)
 
 
+def _window_sum(weight: FloatArray, half: int) -> FloatArray:
+    cum = np.cumsum(np.vstack((np.zeros((1, weight.shape[1])), weight)), axis=0)
+    n = weight.shape[0]
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    return cum[hi] - cum[lo]
+
+
+def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) -> FloatArray:
+    """Weighted moving mean over the shortest window (of ``halves``) holding enough weight.
+
+    Enough: as much weight as two markers seen on half the frames of the shortest
+    window. The longest window is the fallback.
+    """
+    need = 2.0 * (2 * halves[0] + 1) * 0.5
+    out = _smooth_columns(values, weight, halves[-1])
+    for half in reversed(halves[:-1]):
+        mean = _smooth_columns(values, weight, half)
+        enough = (_window_sum(weight, half) >= need) & np.isfinite(mean)
+        out = np.where(enough, mean, out)
+    return out
+
+
 def _direction(ptracks: ParticipantTracks, frame_rate: float) -> FloatArray:
     """+1 for participants whose centre moves to increasing s (most of the time)."""
     s = ptracks.s
@@ -176,6 +199,12 @@ def name_markers(
         z_med[p] = np.median(zs) if zs.size else 0.0
     role_row = np.full(rows.size, -1)
     half = max(1, round(options.name_centre_window_s * capture.frame_rate))
+    halves = [
+        half,
+        max(half, round(options.name_centre_long_window_s * capture.frame_rate)),
+        max(half, round(4 * options.name_centre_long_window_s * capture.frame_rate)),
+        max(half, n_frames),
+    ]
     # Forward offset from the participant's centre along the lane.
     s_c = ptracks.s[frame_row, p_row]
     fwd_raw = sign * circular_difference(table.s_wrapped[rows], s_c, table.period)
@@ -198,15 +227,19 @@ def name_markers(
     q_z = np.bincount(frag_of_row, zr * zr, minlength=n_frag) / w
     # Template medians are taken on a thinned set of rows (every ``thin``-th).
     thin = max(1, rows.size // 200000)
+    # Frames seeing more markers locate the body centre better; a frame seeing one
+    # marker says nothing about where the centre is relative to it (weight ~0).
+    seen = np.bincount(key, minlength=n_frames * n_p).reshape(n_frames, n_p).astype(np.float64)
+    seen = np.maximum(seen - 1.0, 0.0) + 1e-6
     for iteration in range(n_iterations):
         num = np.bincount(key, est * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
         den = np.bincount(key, wgt, minlength=n_frames * n_p).astype(np.float64)
         den = den.reshape(n_frames, n_p)
-        centre = _smooth_columns(num / np.maximum(den, 1e-12), den, half)
+        centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)
         c_row = np.nan_to_num(centre.ravel()[key])
         lat = -sign * (d_row - c_row)
         num_f = np.bincount(key, est_f * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
-        centre_f = _smooth_columns(num_f / np.maximum(den, 1e-12), den, half)
+        centre_f = _adaptive_centre(num_f / np.maximum(den, 1e-12), den * seen, halves)
         fwd = fwd_raw - np.nan_to_num(centre_f.ravel()[key])
         pf = np.maximum(participant, 0)
         cost = np.zeros((n_frag, n_roles))
@@ -295,8 +328,3 @@ def name_markers(
         est_f = np.where(good, fwd_raw - template[:, :, 2].ravel()[flat], fwd_raw)
         wgt = good.astype(np.float64) + 1e-3
     return Naming(marker, cost_out, conflict, misfit, template, direction)
-
-
-def relative_s(table: SampleTable, rows: IntArray, centre: FloatArray) -> FloatArray:
-    """Offset along the lane of samples ``rows`` from ``centre`` (same shape)."""
-    return circular_difference(table.s_wrapped[rows], centre, table.period)

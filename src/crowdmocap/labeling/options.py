@@ -93,9 +93,9 @@ class LabelingOptions:
     name_max_misfit_m
         A fragment farther than this (root mean square) from every marker role of its
         participant's body is a ghost.
-    name_centre_window_s
-        Half-window (seconds) over which a participant's body centre is averaged when
-        naming markers.
+    name_centre_window_s, name_centre_long_window_s
+        Half-windows (seconds) over which a participant's body centre is averaged when
+        naming markers: the short one where enough markers are seen, else the long one.
     name_min_rn_separation_m, name_rn_reset_separation_m
         When a participant's R and N templates come closer laterally than the first,
         they are set apart by the second (N is 6-8 cm from R towards the neck).
@@ -135,8 +135,9 @@ class LabelingOptions:
     review_margin_m: float = 0.05
     name_max_misfit_m: float = 0.1
     name_long_fragment_s: float = 0.5
-    name_long_misfit_factor: float = 2.0
-    name_centre_window_s: float = 0.75
+    name_long_misfit_factor: float = 1.0
+    name_centre_window_s: float = 0.5
+    name_centre_long_window_s: float = 1.5
     name_min_rn_separation_m: float = 0.04
     name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12

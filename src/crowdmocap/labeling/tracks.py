@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import (
@@ -276,8 +275,3 @@ def order_crossings(
     near = valid & (np.abs(rel_a) < reach_m) & (np.abs(rel_b) < reach_m)
     flip = near & (np.sign(rel_a) != np.sign(rel_b))
     return flip.sum(axis=1).astype(np.int64)
-
-
-def as_array(x: NDArray[np.generic]) -> FloatArray:
-    """Return ``x`` as a float array (helper for typing)."""
-    return np.asarray(x, dtype=np.float64)

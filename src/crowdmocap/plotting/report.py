@@ -12,7 +12,6 @@ single-file fundamental diagram.
 from __future__ import annotations
 
 import html
-import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -295,7 +294,7 @@ def _quality_table(rows: list[ParticipantQuality], n_frames: int) -> str:
     return f"<table id='participants'>{head}{''.join(body)}</table>"
 
 
-def _facts_table(trial: dict[str, Any], timings: dict[str, float]) -> str:
+def _facts_table(trial: dict[str, Any]) -> str:
     count = trial.get("participant_count") or {}
     facts = [
         ("input", trial.get("input", "")),
@@ -338,7 +337,6 @@ def _facts_table(trial: dict[str, Any], timings: dict[str, float]) -> str:
                 for k, v in (trial.get("lane") or {}).items()
             ),
         ),
-        ("time per stage", ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())),
     ]
     rows = "".join(
         f"<tr><th class='name'>{_e(k)}</th><td class='text'>{_e(v)}</td></tr>"
@@ -393,12 +391,24 @@ def _warnings(
     return messages
 
 
+#: Errors of a figure that cannot show the data (empty, degenerate, non-finite); they
+#: are reported in the page. Other exceptions (a bug, a full disk) are not hidden.
+_FIGURE_ERRORS: Final = (
+    ValueError,
+    TypeError,
+    IndexError,
+    KeyError,
+    ArithmeticError,
+    RuntimeError,
+)
+
+
 def _draw(name: str, build: Callable[[], Figure], folder: Path, failures: list[str]) -> str | None:
     """Build and save one figure; a failure is reported, never fatal to the outputs."""
     try:
         figure = build()
         save_figure(figure, folder / "figures" / name)
-    except Exception as exc:  # noqa: BLE001 - a figure must never abort the outputs
+    except _FIGURE_ERRORS as exc:  # data a figure cannot show; bugs and OSError propagate
         failures.append(f"The figure {name} could not be drawn: {exc}")
         return None
     return f"figures/{name}"
@@ -425,7 +435,6 @@ def write_report(
     """
     from crowdmocap.pipeline import summarize
 
-    start = time.perf_counter()
     folder = Path(folder)
     lane = result.lane
     trajectories = result.trajectories
@@ -483,7 +492,6 @@ def write_report(
         for path, caption in figures
     )
     title = summary["trial"].get("input") or "capture"
-    elapsed = time.perf_counter() - start
     page = (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
         f"<title>crowdmocap report: {_e(title)}</title><style>{_STYLE}</style></head><body>"
@@ -491,7 +499,7 @@ def write_report(
         f"<p class='note'>{trajectories.n_participants} participants, "
         f"{trajectories.n_frames / trajectories.frame_rate:.1f} s; walking "
         f"{'counter-clockwise' if direction > 0 else 'clockwise'} seen from above.</p>"
-        f"{warning_html}<h2>Trial</h2>{_facts_table(summary['trial'], result.timings)}"
+        f"{warning_html}<h2>Trial</h2>{_facts_table(summary['trial'])}"
         "<h2>Participants</h2>"
         f"{_quality_table(rows, trajectories.n_frames)}"
         "<p class='note'>Lost samples a and mean loss τ are measured on each participant's "
@@ -501,7 +509,8 @@ def write_report(
         f"its markers are seen on fewer than {100 * MIN_TRUSTED_SHARE:.0f} % of the "
         "frames.</p>"
         f"<h2>Figures</h2>{figure_html}"
-        f"<p class='note'>Report drawn in {elapsed:.1f} s by crowdmocap.</p>"
+        # No clock time here: the same input gives a byte-identical report (issue 7).
+        "<p class='note'>Report drawn by crowdmocap.</p>"
         "</body></html>\n"
     )
     (folder / "report.html").write_text(page, encoding="utf-8")

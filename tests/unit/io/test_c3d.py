@@ -13,6 +13,7 @@ from io_builders import make_capture
 from crowdmocap.data import Capture
 from crowdmocap.errors import InputNotFoundError, InvalidFileError
 from crowdmocap.io import (
+    NonFiniteSamplesWarning,
     TruncatedDataWarning,
     UnitsWarning,
     inspect_capture,
@@ -117,7 +118,9 @@ def test_invalid_sample_rules(tmp_path: Path, rng: np.random.Generator) -> None:
     words[1, 4, :3] = 0  # exactly (0, 0, 0)
     words[1, 5, :2] = 0  # (0, 0, 1) is valid
     _write_points(path, words)
-    dense = read_c3d(path).dense()
+    # An infinity is corrupted data (NaN is a usual "missing"): read as missing, said once.
+    with pytest.warns(NonFiniteSamplesWarning, match="1 sample"):
+        dense = read_c3d(path).dense()
     missing = np.isnan(dense[..., 0])
     expected = np.zeros((4, 6), dtype=bool)
     expected[1, :5] = True

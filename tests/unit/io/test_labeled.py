@@ -51,7 +51,7 @@ def test_labeled_capture_merges_points_that_do_not_overlap() -> None:
 def test_overlapping_points_raise_naming_both() -> None:
     labels = ["Bob:H", "Bob:H"]
     runs = [[(0, 10)], [(7, 15)]]
-    with pytest.raises(InvalidDataError, match=r"'Bob:H' and 'Bob:H'.*frame 7"):
+    with pytest.raises(InvalidDataError, match=r"Points 0 and 1, both labeled 'Bob:H',.*frame 7"):
         labeling_from_labels(_capture(labels, runs))
 
 
