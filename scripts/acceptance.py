@@ -91,7 +91,8 @@ def run_trial(name: str, seed: int, folder: Path) -> dict[str, object]:
     scene = json.loads((trial.with_suffix(".truth") / "scene.json").read_text())
     summary = json.loads((out / "summary.json").read_text())
     error = score["position_error"]
-    tilt_truth = np.array(json.loads((trial.with_suffix(".truth") / "alignment.json").read_text())["rotation"])
+    truth_alignment = json.loads((trial.with_suffix(".truth") / "alignment.json").read_text())
+    tilt_truth = np.array(truth_alignment["rotation"])
     tilt_ours = np.array(json.loads((out / "alignment.json").read_text())["rotation"])
     level = float(np.degrees(np.arccos(np.clip(tilt_truth[2] @ tilt_ours[2], -1, 1))))
     return {

@@ -2,6 +2,10 @@
 
 import sys
 
-from crowdmocap.cli import main
+try:
+    from crowdmocap.cli import main
+except KeyboardInterrupt:  # interrupted while importing: nothing was started
+    sys.stderr.write("crowdmocap: error: interrupted: nothing was written\n")
+    sys.exit(130)
 
 sys.exit(main())

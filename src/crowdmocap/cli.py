@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -276,7 +277,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     console = Console(_verbosity(args), stages=stages if args.command == "reconstruct" else ())
     func: Callable[[argparse.Namespace, Console], int] = args.func
     try:
-        return func(args, console)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            status = func(args, console)
+        for item in caught:
+            console.info(f"{PROG}: warning: {item.message}")
+        return status
     except CrowdMocapError as exc:
         if args.debug:
             raise

@@ -120,23 +120,29 @@ def _relabel(labeling: Labeling, capture: Capture) -> Labeling:
 
 
 def _pad_participants(labeling: Labeling, wanted: int, warn: list[str]) -> Labeling:
-    """Give a raw trial's labeling exactly ``wanted`` participants (``P01``...)."""
+    """Give a raw trial's labeling exactly ``wanted`` participants (``P01``...).
+
+    Participants that hold no labeled fragment are reported as absent, with a warning.
+    """
     found = len(labeling.participants)
-    if found == wanted:
-        return labeling
-    width = 3 if wanted >= 100 else 2
-    names = tuple(f"P{i + 1:0{width}d}" for i in range(max(wanted, found)))
     if found > wanted:
         raise InvalidDataError(
             f"Expected at most {wanted} participants (--participants), but the labeling "
             f"kept {found}.",
             hint="check --participants or the overrides",
         )
-    warn.append(
-        f"Only {found} of the {wanted} participants given by --participants were found; "
-        f"the others are reported as absent."
-    )
-    return replace(labeling, participants=names)
+    if found < wanted:
+        width = 3 if wanted >= 100 else 2
+        labeling = replace(
+            labeling, participants=tuple(f"P{i + 1:0{width}d}" for i in range(wanted))
+        )
+    holding = np.unique(labeling.participant[labeling.status == STATUS_LABELED])
+    if holding.size < wanted:
+        warn.append(
+            f"Only {holding.size} of the {wanted} participants given by --participants were "
+            "found; the others are reported as absent."
+        )
+    return labeling
 
 
 def run_reconstruction(

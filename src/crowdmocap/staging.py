@@ -65,6 +65,9 @@ def staged_output(out: str | Path, *, force: bool = False) -> Iterator[Path]:
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result should not be
     try:
         yield staging
         _move_into_place(staging, out, force=force)

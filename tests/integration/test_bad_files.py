@@ -8,23 +8,26 @@ unreadable file) gives exit 1 and one ``crowdmocap: error:`` line from both
 
 The lead's ``test_cli_errors.py`` covers ``reconstruct`` on an empty, a text and a
 random file and a missing input; here they are only run through ``inspect``.
-Each case runs real processes (a crash of a reader must not take pytest down); the
-two commands of a case run at the same time.
+``reconstruct`` runs in real processes (a crash must show as a signal, not take pytest
+down), all the bad inputs at once; ``inspect`` runs in this process.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from crowdmocap.cli import main
 from crowdmocap.simulation import SceneOptions, simulate_trial, write_trial
 
 BLOCK = 512
@@ -78,7 +81,7 @@ def _flip(data: bytes, *positions: int) -> bytes:
 
 def _bad(name: str, good: bytes) -> bytes:
     """A bad copy of ``good``; the parameter section is block 2 (bytes 512-1023)."""
-    assert good[0] == 2 and good[1] == 0x50  # the layout the cuts below assume
+    assert good[:2] == bytes([2, 0x50])  # the layout the cuts below assume
     data_start = (int.from_bytes(good[16:18], "little") - 1) * BLOCK
     cases = {
         "random with a C3D signature": bytes([2, 0x50]) + np.random.default_rng(5).bytes(8190),
@@ -119,77 +122,128 @@ BAD_NAMES = [
 INSPECTABLE = {"NaN in every sample"}
 
 
-def _check_refused(input_path: Path, folder: Path, before: list[str], *, inspect: bool) -> None:
-    """Run both commands on ``input_path``; check exit 1, one line, nothing written."""
-    digest = _sha256(input_path) if input_path.is_file() else None
-    out = folder / "out"
-    rec = _popen("reconstruct", str(input_path), "--out", str(out))
-    ins = _popen("inspect", str(input_path), "--json") if inspect else None
-    code, stdout, stderr = _finish(rec)
-    assert code == 1, (code, stderr)
+@dataclass
+class _Run:
+    """One ``reconstruct`` run on a bad input, and what surrounded it."""
+
+    folder: Path
+    input: Path
+    digest: str | None
+    before: list[str]
+    code: int = -1
+    stdout: str = ""
+    stderr: str = ""
+
+
+def _start_all(runs: dict[str, _Run]) -> dict[str, _Run]:
+    """Run ``reconstruct`` on every input at once (real processes: a crash shows)."""
+    procs = {
+        name: _popen("reconstruct", str(run.input), "--out", str(run.folder / "out"))
+        for name, run in runs.items()
+    }
+    for name, proc in procs.items():
+        runs[name].code, runs[name].stdout, runs[name].stderr = _finish(proc)
+    return runs
+
+
+def _prepare(folder: Path, name: str, content: bytes | None) -> _Run:
+    folder.mkdir()
+    path = folder / "trial.c3d"
+    if content is None:
+        path.mkdir()  # a folder given as input
+    else:
+        path.write_bytes(content)
+    digest = _sha256(path) if content is not None else None
+    return _Run(folder, path, digest, _listing(folder))
+
+
+@pytest.fixture(scope="module")
+def refused(good_c3d: bytes, tmp_path_factory: pytest.TempPathFactory) -> dict[str, _Run]:
+    """``reconstruct`` run on every bad input, all at once."""
+    root = tmp_path_factory.mktemp("bad")
+    runs = {
+        name: _prepare(root / f"case{i}", name, _bad(name, good_c3d))
+        for i, name in enumerate(BAD_NAMES)
+    }
+    runs["folder as input"] = _prepare(root / "folder", "folder as input", None)
+    return _start_all(runs)
+
+
+def _inspect(path: Path, capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    """``inspect --json`` in this process (our readers are numpy only: no crash risk)."""
+    code = main(["inspect", str(path), "--json"])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("name", [*BAD_NAMES, "folder as input"])
+def test_bad_inputs_are_refused_cleanly(
+    name: str, refused: dict[str, _Run], capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = refused[name]
+    assert run.code == 1, (run.code, run.stderr)  # not a crash, not a signal
+    _one_error_line(run.stderr)
+    assert run.stdout == ""
+    assert _listing(run.folder) == run.before  # nothing in or beside --out
+    if run.digest is not None:
+        assert _sha256(run.input) == run.digest
+    if name in INSPECTABLE:
+        return
+    code, stdout, stderr = _inspect(run.input, capsys)
+    assert code == 1, stderr
     _one_error_line(stderr)
     assert stdout == ""
-    if ins is not None:
-        code, stdout, stderr = _finish(ins)
-        assert code == 1, (code, stderr)
-        _one_error_line(stderr)
-        assert stdout == ""
-    assert _listing(folder) == before
-    if digest is not None:
-        assert _sha256(input_path) == digest
-
-
-@pytest.mark.parametrize("name", BAD_NAMES)
-def test_bad_c3d_files_are_refused_cleanly(name: str, good_c3d: bytes, tmp_path: Path) -> None:
-    path = tmp_path / "trial.c3d"
-    path.write_bytes(_bad(name, good_c3d))
-    _check_refused(path, tmp_path, ["trial.c3d"], inspect=name not in INSPECTABLE)
 
 
 def test_a_file_without_samples_is_inspected_but_not_reconstructed(
-    good_c3d: bytes, tmp_path: Path
+    refused: dict[str, _Run], capsys: pytest.CaptureFixture[str]
 ) -> None:
-    path = tmp_path / "trial.c3d"
-    path.write_bytes(_bad("NaN in every sample", good_c3d))
-    code, stdout, stderr = _finish(_popen("inspect", str(path), "--json"))
+    code, stdout, stderr = _inspect(refused["NaN in every sample"].input, capsys)
     assert code == 0, stderr
-    assert '"valid_share": 0.0' in stdout
+    assert json.loads(stdout)["valid_share"] == 0.0
 
 
 @pytest.mark.parametrize(
     "content", [b"", np.random.default_rng(3).bytes(4096)], ids=["empty", "random"]
 )
-def test_inspect_refuses_empty_and_random_files(content: bytes, tmp_path: Path) -> None:
+def test_inspect_refuses_empty_and_random_files(
+    content: bytes, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "bad.c3d"
     path.write_bytes(content)
-    code, stdout, stderr = _finish(_popen("inspect", str(path), "--json"))
+    code, stdout, stderr = _inspect(path, capsys)
     assert code == 1
     _one_error_line(stderr)
     assert stdout == ""
     assert path.read_bytes() == content
 
 
-def test_a_missing_file(tmp_path: Path) -> None:
-    code, _, stderr = _finish(_popen("inspect", str(tmp_path / "absent.c3d"), "--json"))
+def test_inspect_refuses_a_missing_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, _, stderr = _inspect(tmp_path / "absent.c3d", capsys)
     assert code == 1
     assert "not found" in _one_error_line(stderr)
     assert _listing(tmp_path) == []
 
 
-def test_a_folder_given_as_input(tmp_path: Path) -> None:
-    (tmp_path / "trial.c3d").mkdir()
-    _check_refused(tmp_path / "trial.c3d", tmp_path, ["trial.c3d"], inspect=True)
-
-
 @pytest.mark.skipif(os.geteuid() == 0, reason="root reads files whatever their mode")
-def test_an_unreadable_file(good_c3d: bytes, tmp_path: Path) -> None:
-    path = tmp_path / "trial.c3d"
-    path.write_bytes(good_c3d)
-    path.chmod(0)
+def test_an_unreadable_file(
+    good_c3d: bytes, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _prepare(tmp_path / "case", "unreadable", good_c3d)
+    run.input.chmod(0)
     try:
-        _check_refused(path, tmp_path, ["trial.c3d"], inspect=True)
+        run = _start_all({"unreadable": run})["unreadable"]
+        assert run.code == 1, run.stderr
+        _one_error_line(run.stderr)
+        assert _listing(run.folder) == run.before
+        code, _, stderr = _inspect(run.input, capsys)
+        assert code == 1
+        _one_error_line(stderr)
     finally:
-        path.chmod(0o644)
+        run.input.chmod(0o644)
+    assert _sha256(run.input) == run.digest
 
 
 # ----------------------------------------------------------------- --out and --force
@@ -256,17 +310,22 @@ def larger_trial(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def _interrupt(trial: Path, folder: Path, *, when: str) -> tuple[int, str]:
     out = folder / "out"
     proc = _popen("reconstruct", str(trial), "--out", str(out))
-    if when == "after 1 s":
-        time.sleep(1.0)
-    else:  # as soon as the outputs are being written beside --out
-        deadline = time.monotonic() + 60
-        while not any(p.name.startswith(".out.") for p in folder.iterdir()):
-            assert proc.poll() is None, "finished before writing was seen"
-            assert time.monotonic() < deadline
-            time.sleep(0.005)
-    assert proc.poll() is None, "finished before the interrupt"
-    proc.send_signal(signal.SIGINT)
-    code, _, stderr = _finish(proc, timeout=60)
+    try:
+        if when == "after 1 s":
+            time.sleep(1.0)
+        else:  # as soon as the outputs are being written beside --out
+            deadline = time.monotonic() + 60
+            while not any(p.name.startswith(".out.") for p in folder.iterdir()):
+                assert proc.poll() is None, "finished before writing was seen"
+                assert time.monotonic() < deadline
+                time.sleep(0.005)
+        assert proc.poll() is None, "finished before the interrupt"
+        proc.send_signal(signal.SIGINT)
+        code, _, stderr = _finish(proc, timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     return code, stderr
 
 
@@ -281,3 +340,42 @@ def test_an_interrupt_leaves_nothing_partial(
     assert "interrupted" in _one_error_line(stderr)
     assert _listing(tmp_path) == []
     assert _sha256(larger_trial) == digest
+
+
+def test_inspect_reports_a_missing_unit_in_one_line(good_c3d: bytes, tmp_path: Path) -> None:
+    at = good_c3d.index(b"UNITS")
+    path = tmp_path / "nounits.c3d"
+    path.write_bytes(good_c3d[:at] + b"UNITX" + good_c3d[at + 5 :])
+    code, stdout, stderr = _finish(_popen("inspect", str(path), "--json"))
+    assert code == 0, stderr
+    assert json.loads(stdout)["units"] == "mm"
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("crowdmocap: warning: "), stderr
+
+
+def test_the_command_line_starts_without_loading_the_simulator() -> None:
+    """A short start-up: every command builds the ``simulate`` options, not the simulator.
+
+    (An interrupt during the imports, before ``main`` runs, gives Python's traceback.)
+    """
+    code = "import sys; from crowdmocap.cli import build_parser; build_parser(); "
+    code += "print(sorted(m for m in ('scipy', 'matplotlib') if m in sys.modules))"
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+
+
+def test_a_new_out_folder_gets_the_usual_permissions(good_c3d: bytes, tmp_path: Path) -> None:
+    path = tmp_path / "trial.c3d"
+    path.write_bytes(good_c3d)
+    (tmp_path / "reference").mkdir()
+    expected = (tmp_path / "reference").stat().st_mode & 0o777
+    out = tmp_path / "out"
+    code, _, stderr = _finish(
+        _popen("reconstruct", str(path), "--out", str(out), "-q", "--no-report")
+    )
+    assert code == 0, stderr
+    assert out.stat().st_mode & 0o777 == expected

@@ -152,13 +152,6 @@ def test_more_participants_than_present_are_reported_absent(
     assert any("only 10 of 12" in d["detail"] for d in summary["decisions"])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pipeline._pad_participants warns only when label_capture returns fewer "
-    "names than --participants, but label_capture already returns N names: the 'only 10 "
-    "of 12 found' decision never becomes a warning (not in Reconstruction.warnings, not "
-    "printed by the CLI)",
-)
 def test_more_participants_than_present_give_a_warning() -> None:
     trial = _trial(10, 6.0, 60.0, 3)
     result = run_reconstruction(trial.capture, config=replace(Config(), participants=12))

@@ -184,6 +184,7 @@ def assign_fragments(
     options: LabelingOptions,
     *,
     n_candidates: int = 3,
+    chunk_samples: int = 1 << 18,
 ) -> FragmentAssignment:
     """Give every fragment to the participant whose centre it follows best.
 
@@ -210,21 +211,42 @@ def assign_fragments(
     ref = np.where(np.isfinite(ref), ref, np.inf)
     k = min(n_candidates, n_p)
     cand = np.argsort(ref, axis=1)[:, :k]  # (n_frag, k)
-    sample_frag = table.fragment
     means = np.empty((n_frag, k))
     maxes = np.empty((n_frag, k))
     drift = np.empty((n_frag, k))
-    rows = np.arange(table.frame.size)
+    # Fragments in chunks of about ``chunk_samples`` samples: the per-sample
+    # temporaries stay small whatever the trial's length.
+    bounds = np.searchsorted(offset, np.arange(0, int(offset[-1]), chunk_samples), side="right")
+    bounds = np.unique(np.concatenate((np.maximum(bounds - 1, 0), [n_frag])))
+    for f0, f1 in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+        r0, r1 = int(offset[f0]), int(offset[f1])
+        rows = np.arange(r0, r1)
+        local = offset[f0:f1] - r0
+        repeat = np.diff(offset[f0 : f1 + 1])
+        for j in range(k):
+            who = np.repeat(cand[f0:f1, j], repeat)
+            cost = sample_costs(table, rows, who, ptracks, options.assign_lateral_tolerance_m)
+            means[f0:f1, j] = np.add.reduceat(cost, local) / repeat
+            maxes[f0:f1, j] = np.maximum.reduceat(cost, local)
     for j in range(k):
-        cost = sample_costs(
-            table, rows, cand[sample_frag, j], ptracks, options.assign_lateral_tolerance_m
-        )
-        means[:, j] = np.add.reduceat(cost, offset[:-1]) / np.diff(offset)
-        maxes[:, j] = np.maximum.reduceat(cost, offset[:-1])
-        drift[:, j] = np.abs(
+        shift = np.abs(
             _signed(table, offset[1:] - 1, cand[:, j], ptracks)
             - _signed(table, offset[:-1], cand[:, j], ptracks)
         )
+        # A marker that stays put while the participant moves on (a ghost standing
+        # where a slow walker passes) drifts about as far as the walker moves.
+        moved = np.abs(
+            circular_difference(
+                ptracks.s[table.frame[offset[1:] - 1], cand[:, j]],
+                ptracks.s[table.frame[offset[:-1]], cand[:, j]],
+                ptracks.period,
+            )
+        )
+        moved = np.where(np.isfinite(moved), moved, 0.0)
+        stays = (shift >= options.assign_min_relative_drift_m) & (
+            shift > options.assign_max_drift_ratio * moved
+        )
+        drift[:, j] = np.where(stays, np.inf, shift)
     ok = (
         (means < options.assign_mean_distance_m)
         & (maxes < options.assign_max_distance_m)

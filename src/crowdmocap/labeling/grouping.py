@@ -6,7 +6,10 @@ is below ``group_mean_distance_m`` and their largest distance below
 safe: the two must also keep a nearly constant 3-D distance (a rigid body), never be
 farther apart than a body, never coincide (two points on one marker), and a group never
 holds more than ``max_markers`` fragments at one frame. Merges are taken in order of
-increasing cost (Kruskal) and every merge keeps its cost.
+increasing cost (Kruskal) and every merge keeps its cost. A merge also needs every other
+pair of members seen together to be compatible (complete linkage): always within
+``group_max_distance_m`` along the lane and rigid, whatever their mean distance (it
+exceeds the paper's 0.13 m where a walker turns, at the ends of an oval).
 
 Fragments are never compared all against all: samples are sorted by frame and position
 along the lane, and only samples of the same frame lying within ``group_max_distance_m``
@@ -200,11 +203,12 @@ def _all_overlaps_accepted(
     n_frag: int,
     stride: int,
 ) -> bool:
-    """True when every pair of members of two groups seen together passes the rules.
+    """True when every pair of members of two groups seen together is compatible.
 
     Complete linkage: a marker joins a group only if it stays close to *every* member
-    it is seen with, so a static reflection grouped with a walker standing in a jam
-    cannot chain that walker's later markers to itself.
+    it is seen with (``accepted``: always within the window and rigid), so a static
+    reflection grouped with a walker standing in a jam cannot chain that walker's later
+    markers to itself.
     """
     lo = np.maximum(start[ma][:, None], start[mb][None, :])
     hi = np.minimum(stop[ma][:, None], stop[mb][None, :])
@@ -268,7 +272,18 @@ def group_fragments(
     cost = np.sort(cost, kind="stable")
     n_frag = capture.n_fragments
     stride = _stride(capture.frame_rate, options.group_sample_rate_hz)
-    accepted = np.sort(pairs.first[ok] * n_frag + pairs.second[ok])
+    # Complete linkage checks every other pair of members against a looser rule: seen
+    # close on every common frame and rigid (a marker of the body), the mean distance
+    # along the lane free (it grows where a walker turns, e.g. at the ends of an oval).
+    compatible = (
+        eligible[pairs.first]
+        & eligible[pairs.second]
+        & (pairs.n_close == pairs.n_overlap)
+        & (pairs.n_overlap > 0)
+        & ((pairs.std_distance < options.group_rigid_std_m) | (pairs.n_overlap < 3))
+        & (pairs.mean_distance > 0.02)
+    )
+    accepted = np.sort(pairs.first[compatible] * n_frag + pairs.second[compatible])
     parent = np.arange(n_frag)
     members: dict[int, list[int]] = {}
     start = capture.fragment_start

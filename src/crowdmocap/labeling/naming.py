@@ -36,9 +36,13 @@ def find_jumps(capture: Capture, options: LabelingOptions) -> IntArray:
     samples = capture.samples
     if samples.shape[0] < 2:
         return np.zeros(0, dtype=np.int64)
-    step = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+    # Squared step, one coordinate at a time (no (n_samples, 3) temporaries).
+    step2 = np.zeros(samples.shape[0] - 1)
+    for c in range(samples.shape[1]):
+        delta = np.diff(samples[:, c])
+        step2 += delta * delta
     limit = options.jump_distance_m * max(1.0, 120.0 / capture.frame_rate)
-    cut = np.flatnonzero(step > limit) + 1
+    cut = np.flatnonzero(step2 > limit * limit) + 1
     starts = capture.fragment_offset[:-1]
     return cut[~np.isin(cut, starts)].astype(np.int64)
 
@@ -72,7 +76,8 @@ class Naming:
         ``(n_fragments,)`` True for fragments that could take no free role.
     misfit
         ``(n_fragments,)`` True for fragments that fit no role of their participant's
-        body (farther than ``name_max_misfit_m`` from every role): ghosts.
+        body (farther than ``name_max_misfit_m`` from every role, across and along the
+        lane on the frames where another of its markers is seen): ghosts.
     template
         ``(n_participants, 4, 3)`` lateral offset, relative height and forward offset
         of each role.
@@ -183,21 +188,6 @@ def name_markers(
     assigned = np.flatnonzero(participant >= 0)
     if assigned.size == 0 or n_p == 0:
         return Naming(marker, cost_out, conflict, misfit, template, direction)
-    sample_frag = table.fragment
-    rows = np.flatnonzero(participant[sample_frag] >= 0)
-    frag_of_row = sample_frag[rows]
-    p_row = participant[frag_of_row]
-    frame_row = table.frame[rows]
-    sign = direction[p_row]
-    z_row = table.z[rows]
-    # Shoulder height of each participant: median height of its samples below the head.
-    z_med = np.zeros(n_p)
-    order = np.argsort(p_row, kind="stable")
-    bounds = np.searchsorted(p_row[order], np.arange(n_p + 1))
-    for p in range(n_p):
-        zs = z_row[order[bounds[p] : bounds[p + 1]]]
-        z_med[p] = np.median(zs) if zs.size else 0.0
-    role_row = np.full(rows.size, -1)
     half = max(1, round(options.name_centre_window_s * capture.frame_rate))
     halves = [
         half,
@@ -205,126 +195,192 @@ def name_markers(
         max(half, round(4 * options.name_centre_long_window_s * capture.frame_rate)),
         max(half, n_frames),
     ]
-    # Forward offset from the participant's centre along the lane.
-    s_c = ptracks.s[frame_row, p_row]
-    fwd_raw = sign * circular_difference(table.s_wrapped[rows], s_c, table.period)
-    fwd_raw = np.where(np.isfinite(fwd_raw), fwd_raw, 0.0)
-    est_f = fwd_raw.copy()
-    d_row = table.d[rows]
-    z_row = table.z[rows]
-    # Initial centre across the lane: mean d of the markers seen, smoothed over time.
-    est = d_row.copy()
-    wgt = np.ones(rows.size)
-    z_base = z_med[p_row]
     lengths = capture.fragment_length
-    starts = capture.fragment_start
-    stops = capture.fragment_stop
-    key = frame_row * n_p + p_row
-    w = np.maximum(np.bincount(frag_of_row, minlength=n_frag).astype(np.float64), 1)
-    zr = z_row - z_base
-    # Per-fragment moments of the height (does not change between rounds).
-    m_z = np.bincount(frag_of_row, zr, minlength=n_frag) / w
-    q_z = np.bincount(frag_of_row, zr * zr, minlength=n_frag) / w
     # Template medians are taken on a thinned set of rows (every ``thin``-th).
-    thin = max(1, rows.size // 200000)
+    thin = max(1, int(lengths[assigned].sum()) // 200000)
+    # Participants are named one at a time: every step is per participant, and the
+    # per-sample temporaries stay the size of one participant's samples.
+    by_p = assigned[np.argsort(participant[assigned], kind="stable")]
+    bounds = np.searchsorted(participant[by_p], np.arange(n_p + 1))
+    for p in range(n_p):
+        frags = by_p[bounds[p] : bounds[p + 1]]
+        if frags.size == 0:
+            continue
+        out = _name_participant(
+            capture,
+            table,
+            frags,
+            ptracks.s[:, p],
+            float(direction[p]),
+            template[p],
+            keep_anyway[frags],
+            options,
+            halves=halves,
+            thin=thin,
+            n_iterations=n_iterations,
+        )
+        marker[frags], cost_out[frags], conflict[frags], misfit[frags] = out
+    return Naming(marker, cost_out, conflict, misfit, template, direction)
+
+
+def _name_participant(
+    capture: Capture,
+    table: SampleTable,
+    frags: IntArray,
+    centre_s: FloatArray,
+    sign: float,
+    template: FloatArray,
+    keep_anyway: np.ndarray,
+    options: LabelingOptions,
+    *,
+    halves: list[int],
+    thin: int,
+    n_iterations: int,
+) -> tuple[IntArray, FloatArray, np.ndarray, np.ndarray]:
+    """Name the fragments ``frags`` of one participant (``template`` updated in place).
+
+    Returns the role, cost, conflict and misfit of each of ``frags``.
+    """
+    n_roles = template.shape[0]
+    n_frames = capture.n_frames
+    n_local = frags.size
+    lengths = capture.fragment_length[frags]
+    starts = capture.fragment_start[frags]
+    stops = capture.fragment_stop[frags]
+    first = capture.fragment_offset[frags]
+    # Rows of the participant's samples (ascending), and their local fragment.
+    local = np.repeat(np.arange(n_local), lengths)
+    rows = first[local] + np.arange(local.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    frame_row = table.frame[rows]
+    z_row = table.z[rows]
+    # Shoulder height: median height of the participant's samples.
+    zr = z_row - np.median(z_row)
+    del z_row
+    # Forward offset from the participant's centre along the lane.
+    fwd_raw = sign * circular_difference(table.s_wrapped[rows], centre_s[frame_row], table.period)
+    fwd_raw = np.where(np.isfinite(fwd_raw), fwd_raw, 0.0)
+    d_row = table.d[rows]
+    # Initial centre across the lane: mean d of the markers seen, smoothed over time.
+    est = d_row
+    est_f = fwd_raw
+    wgt = np.ones(rows.size)
+    w = np.maximum(np.bincount(local, minlength=n_local).astype(np.float64), 1)
+    # Per-fragment moments of the height (does not change between rounds).
+    m_z = np.bincount(local, zr, minlength=n_local) / w
+    q_z = np.bincount(local, zr * zr, minlength=n_local) / w
     # Frames seeing more markers locate the body centre better; a frame seeing one
     # marker says nothing about where the centre is relative to it (weight ~0).
-    seen = np.bincount(key, minlength=n_frames * n_p).reshape(n_frames, n_p).astype(np.float64)
-    seen = np.maximum(seen - 1.0, 0.0) + 1e-6
+    seen = np.bincount(frame_row, minlength=n_frames).astype(np.float64)
+    # The misfit of a fragment across and along the lane is judged on the frames where
+    # another marker of its participant is seen: alone (e.g. the inner shoulder at the
+    # end of an oval, the others hidden), its offset from a centre estimated from other
+    # times says little. Its height always counts.
+    informed = seen[frame_row] >= 2
+    w_inf = np.bincount(local, informed, minlength=n_local).astype(np.float64)
+    w_inf_safe = np.maximum(w_inf, 1.0)
+    share = (w_inf / w)[:, None]  # informed share of the fragment's samples
+    seen = (np.maximum(seen - 1.0, 0.0) + 1e-6)[:, None]
+    # Long fragments are rarely ghosts: they get a looser misfit limit.
+    limit = np.where(
+        lengths / capture.frame_rate >= options.name_long_fragment_s,
+        (options.name_long_misfit_factor * options.name_max_misfit_m) ** 2,
+        options.name_max_misfit_m**2,
+    )
+    alone_limit = (options.name_alone_misfit_factor * options.name_max_misfit_m) ** 2
+    marker = np.full(n_local, -1, dtype=np.int64)
+    cost_out = np.full(n_local, np.inf)
+    conflict = np.zeros(n_local, dtype=bool)
+    misfit = np.zeros(n_local, dtype=bool)
     for iteration in range(n_iterations):
-        num = np.bincount(key, est * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
-        den = np.bincount(key, wgt, minlength=n_frames * n_p).astype(np.float64)
-        den = den.reshape(n_frames, n_p)
-        centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)
-        c_row = np.nan_to_num(centre.ravel()[key])
-        lat = -sign * (d_row - c_row)
-        num_f = np.bincount(key, est_f * wgt, minlength=n_frames * n_p).reshape(n_frames, n_p)
-        centre_f = _adaptive_centre(num_f / np.maximum(den, 1e-12), den * seen, halves)
-        fwd = fwd_raw - np.nan_to_num(centre_f.ravel()[key])
-        pf = np.maximum(participant, 0)
-        cost = np.zeros((n_frag, n_roles))
+        den = np.bincount(frame_row, wgt, minlength=n_frames)[:, None]
+        num = np.bincount(frame_row, est * wgt, minlength=n_frames)[:, None]
+        centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)[:, 0]
+        lat = -sign * (d_row - np.nan_to_num(centre)[frame_row])
+        num = np.bincount(frame_row, est_f * wgt, minlength=n_frames)[:, None]
+        centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)[:, 0]
+        fwd = fwd_raw - np.nan_to_num(centre)[frame_row]
+        del num, den, centre
+        cost = np.zeros((n_local, n_roles))
+        fit = np.zeros((n_local, n_roles))
         for dim, x in enumerate((lat, None, fwd)):
+            tt = template[None, :, dim]
             if x is None:
-                m, q = m_z, q_z
-            else:
-                m = np.bincount(frag_of_row, x, minlength=n_frag) / w
-                q = np.bincount(frag_of_row, x * x, minlength=n_frag) / w
-            tt = template[pf, :, dim]
+                term = q_z[:, None] - 2 * tt * m_z[:, None] + tt**2
+                cost += term
+                fit += term
+                continue
+            m = np.bincount(local, x, minlength=n_local) / w
+            q = np.bincount(local, x * x, minlength=n_local) / w
             cost += q[:, None] - 2 * tt * m[:, None] + tt**2
+            xi = np.where(informed, x, 0.0)
+            m = np.bincount(local, xi, minlength=n_local) / w_inf_safe
+            q = np.bincount(local, xi * x, minlength=n_local) / w_inf_safe
+            del xi
+            fit += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
         cost = np.maximum(cost, 0.0)
+        fit = np.maximum(fit, 0.0)
+        # Even alone, a fragment far from every role (all frames counted) is no marker.
+        fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)
         marker[:] = -1
         conflict[:] = False
         misfit[:] = False
-        # Long fragments are rarely ghosts: they get a looser misfit limit.
-        limit = np.where(
-            lengths / capture.frame_rate >= options.name_long_fragment_s,
-            (options.name_long_misfit_factor * options.name_max_misfit_m) ** 2,
-            options.name_max_misfit_m**2,
-        )
         if iteration < n_iterations - 1:
             # Refinement rounds: each fragment takes its best role.
             best = np.argmin(cost, axis=1)
-            keep = np.zeros(n_frag, dtype=bool)
-            keep[assigned] = True
+            keep = np.ones(n_local, dtype=bool)
             if iteration > 0:
-                keep &= cost[np.arange(n_frag), best] < limit
+                keep &= fit[np.arange(n_local), best] < limit
             marker[keep] = best[keep]
         else:
             # Final round: one fragment per role at a time, longest (well fitting) first.
-            occupied = np.zeros((n_p, n_roles, n_frames), dtype=bool)
-            best_cost = cost[assigned].min(axis=1)
-            fits = (best_cost < limit[assigned]) | keep_anyway[assigned]
-            priority = np.where(fits, lengths[assigned], -1).astype(np.float64)
-            priority[keep_anyway[assigned]] = np.inf  # the user's fragments first
-            for f in assigned[np.argsort(-priority, kind="stable")].tolist():
+            occupied = np.zeros((n_roles, n_frames), dtype=bool)
+            fits = (fit.min(axis=1) < limit) | keep_anyway
+            priority = np.where(fits, lengths, -1).astype(np.float64)
+            priority[keep_anyway] = np.inf  # the user's fragments first
+            for f in np.argsort(-priority, kind="stable").tolist():
                 row = cost[f]
-                if row.min() >= limit[f] and not keep_anyway[f]:
+                if fit[f].min() >= limit[f] and not keep_anyway[f]:
                     misfit[f] = True
                     continue
-                p = int(participant[f])
                 a, b = int(starts[f]), int(stops[f])
                 for r in np.argsort(row).tolist():
-                    if not occupied[p, r, a:b].any():
-                        occupied[p, r, a:b] = True
+                    if not occupied[r, a:b].any():
+                        occupied[r, a:b] = True
                         marker[f] = r
                         cost_out[f] = row[r]
                         break
                 else:
                     conflict[f] = True
-        role_row = marker[frag_of_row]
+        role_row = marker[local]
         good = role_row >= 0
         # Template: median offsets of each role (enough samples only).
-        for p in range(n_p):
-            sel = order[bounds[p] : bounds[p + 1] : thin]
-            sel = sel[good[sel]]
-            roles_here = role_row[sel]
-            for r in range(n_roles):
-                rr = sel[roles_here == r]
-                if rr.size >= 20:
-                    template[p, r, 0] = np.median(lat[rr])
-                    template[p, r, 1] = np.median(zr[rr])
-                    template[p, r, 2] = np.median(fwd[rr])
+        sel = np.arange(0, rows.size, thin)
+        sel = sel[good[sel]]
+        roles_here = role_row[sel]
+        for r in range(n_roles):
+            rr = sel[roles_here == r]
+            if rr.size >= 20:
+                template[r, 0] = np.median(lat[rr])
+                template[r, 1] = np.median(zr[rr])
+                template[r, 2] = np.median(fwd[rr])
         if n_roles == 4:
             # By definition R is the outer (more to the right) of the two right-shoulder
             # markers: a template that has them the other way round is relabelled.
-            flipped = np.flatnonzero(template[:, 2, 0] > template[:, 3, 0])
-            for p in flipped.tolist():
-                template[p, [2, 3]] = template[p, [3, 2]]
-                mine = participant == p
-                rn = mine & ((marker == 2) | (marker == 3))
+            if template[2, 0] > template[3, 0]:
+                template[[2, 3]] = template[[3, 2]]
+                rn = (marker == 2) | (marker == 3)
                 marker[rn] = 5 - marker[rn]
-            if flipped.size:
-                role_row = marker[frag_of_row]
+                role_row = marker[local]
             # R and N collapsed onto one another (a local minimum): pull them apart
             # around their mean, N towards the neck.
-            gap = template[:, 3, 0] - template[:, 2, 0]
-            tight = gap < options.name_min_rn_separation_m
-            mid = 0.5 * (template[tight, 3, 0] + template[tight, 2, 0])
-            half_gap = 0.5 * options.name_rn_reset_separation_m
-            template[tight, 2, 0] = mid - half_gap
-            template[tight, 3, 0] = mid + half_gap
-        flat = p_row * n_roles + np.maximum(role_row, 0)
-        est = np.where(good, d_row + sign * template[:, :, 0].ravel()[flat], d_row)
-        est_f = np.where(good, fwd_raw - template[:, :, 2].ravel()[flat], fwd_raw)
+            if template[3, 0] - template[2, 0] < options.name_min_rn_separation_m:
+                mid = 0.5 * (template[3, 0] + template[2, 0])
+                half_gap = 0.5 * options.name_rn_reset_separation_m
+                template[2, 0] = mid - half_gap
+                template[3, 0] = mid + half_gap
+        safe = np.maximum(role_row, 0)
+        est = np.where(good, d_row + sign * template[safe, 0], d_row)
+        est_f = np.where(good, fwd_raw - template[safe, 2], fwd_raw)
         wgt = good.astype(np.float64) + 1e-3
-    return Naming(marker, cost_out, conflict, misfit, template, direction)
+        del lat, fwd, safe, role_row
+    return marker, cost_out, conflict, misfit

@@ -93,6 +93,10 @@ class LabelingOptions:
     name_max_misfit_m
         A fragment farther than this (root mean square) from every marker role of its
         participant's body is a ghost.
+    name_alone_misfit_factor
+        The misfit across and along the lane counts only the frames where another
+        marker of the participant is seen; over all frames a fragment farther than
+        ``name_max_misfit_m`` times this factor from every role is a ghost too.
     name_centre_window_s, name_centre_long_window_s
         Half-windows (seconds) over which a participant's body centre is averaged when
         naming markers: the short one where enough markers are seen, else the long one.
@@ -102,6 +106,11 @@ class LabelingOptions:
     assign_max_drift_m
         A fragment whose offset along the lane from the participant's centre changes by
         more than this between its first and last sample does not move with them.
+    assign_max_drift_ratio, assign_min_relative_drift_m
+        Neither does a fragment whose offset changes by more than
+        ``assign_min_relative_drift_m`` and by more than this share of the distance the
+        participant's centre covers meanwhile (a ghost that stays put while a slow
+        walker passes it).
     """
 
     ghost_rule: str = "comotion"
@@ -136,11 +145,14 @@ class LabelingOptions:
     name_max_misfit_m: float = 0.1
     name_long_fragment_s: float = 0.5
     name_long_misfit_factor: float = 1.0
+    name_alone_misfit_factor: float = 2.0
     name_centre_window_s: float = 0.5
     name_centre_long_window_s: float = 1.5
     name_min_rn_separation_m: float = 0.04
     name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12
+    assign_max_drift_ratio: float = 0.7
+    assign_min_relative_drift_m: float = 0.04
 
     def __post_init__(self) -> None:
         if self.ghost_rule not in GHOST_RULES:

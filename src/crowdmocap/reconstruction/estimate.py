@@ -59,6 +59,7 @@ from crowdmocap.reconstruction.orientation import (
     rough_centre,
     walking_sign,
 )
+from crowdmocap.reconstruction.outliers import check_runs, check_track
 from crowdmocap.reconstruction.paper_fit import fit_paper
 from crowdmocap.reconstruction.skeleton import Skeleton, _skeleton_pairs, _skeleton_paper
 
@@ -77,6 +78,11 @@ METHODS: tuple[str, ...] = ("default", "paper")
 NEIGHBOUR_MIN_GAP_S = 1.0
 #: Default method: shorter trial ends simply hold the lane speed.
 MIN_END_S = 0.3
+#: Default method: a marker's run is split where its implied centre moves more than
+#: this (m) plus the largest walking step between consecutive frames.
+MAX_JUMP = 0.03
+#: Default method: passes of the track check (drop, combine again, check again).
+TRACK_PASSES = 2
 
 
 @dataclass(frozen=True)
@@ -311,8 +317,22 @@ def _estimate_default(
     else:
         skeleton = _skeleton_paper(positions, marker_set.markers)
     centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
+    if options.outlier_tolerance > 0:
+        centres, visible = _check_markers(positions, centres, alpha, skeleton, options, fr)
     horizontal, vertical = subset_weights(centres, visible)
     centre = combine_centres(centres, visible, horizontal, vertical)
+    if options.outlier_tolerance > 0:
+        for _ in range(TRACK_PASSES):
+            far = check_track(
+                centres, visible, centre,
+                half=max(1, round(options.track_window_s * fr / 2)),
+                tolerance=options.track_tolerance,
+            )  # fmt: skip
+            if not far.any():
+                break
+            visible = visible & ~far
+            centres = np.where(far[..., None], np.nan, centres)
+            centre = combine_centres(centres, visible, horizontal, vertical)
     has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
     centre = _smooth(centre, visible.sum(axis=2), round(options.smooth_s * fr / 2))
     s, d, z = _lane_series(lane, centre, has, fr)
@@ -357,6 +377,28 @@ def _estimate_default(
     out = np.concatenate((xy, z1[..., None]), axis=-1)
     out[has] = centre[has]
     return out, source, skeleton, cal
+
+
+def _check_markers(
+    positions: FloatArray,
+    centres: FloatArray,
+    alpha: FloatArray,
+    skeleton: Skeleton,
+    options: EstimationOptions,
+    frame_rate: float,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Repair or drop the marker runs that disagree with the others (:mod:`.outliers`)."""
+    out = centres.copy()
+    min_overlap = max(1, round(options.outlier_overlap_s * frame_rate))
+    step = options.max_speed / frame_rate
+    for p in range(positions.shape[1]):
+        check = check_runs(
+            positions[:, p], centres[:, p], alpha[:, p], skeleton.offsets[p],
+            tolerance=options.outlier_tolerance, min_overlap=min_overlap,
+            jump=MAX_JUMP + step, step=step,
+        )  # fmt: skip
+        out[:, p] = check.centres
+    return out, np.asarray(~np.isnan(out[..., 0]), dtype=bool)
 
 
 def _smooth(centre: FloatArray, n_markers: NDArray[np.int64], half: int) -> FloatArray:

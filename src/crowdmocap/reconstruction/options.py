@@ -76,6 +76,19 @@ class EstimationOptions:
     max_window_s
         Paper method: longest adaptive window before a frame is left to the
         neighbours or the end extrapolation.
+    outlier_tolerance
+        Default method: largest mean distance (m) between the centre a run of one
+        marker implies and the one the participant's other markers imply; a run
+        further away is re-read as the marker that fits (N/R or L/R swaps) or
+        dropped (:mod:`.outliers`). 0 turns the check off.
+    outlier_overlap_s
+        Default method: time two runs must be seen together to be compared.
+    track_window_s
+        Default method: window of the local track that every marker is checked
+        against (with ``outlier_tolerance > 0``).
+    track_tolerance
+        Default method: largest distance (m) of a marker's implied centre from that
+        track; further ones are dropped.
     """
 
     t0_s: float = 0.1
@@ -95,6 +108,10 @@ class EstimationOptions:
     stop_speed: float = 0.1
     calibrate: bool = True
     max_window_s: float = 4.5
+    outlier_tolerance: float = 0.05
+    outlier_overlap_s: float = 0.03
+    track_window_s: float = 0.5
+    track_tolerance: float = 0.1
 
     def __post_init__(self) -> None:
         if self.orientation not in _ORIENTATIONS:
@@ -122,10 +139,18 @@ class EstimationOptions:
             "max_speed": self.max_speed,
             "max_acceleration": self.max_acceleration,
             "max_window_s": self.max_window_s,
+            "track_window_s": self.track_window_s,
+            "track_tolerance": self.track_tolerance,
         }
         for name, value in positive.items():
             if not value > 0:
                 raise ConfigError(f"Expected {name} > 0, but got {value!r}.")
+        if not (self.outlier_tolerance >= 0 and self.outlier_overlap_s >= 0):
+            raise ConfigError(
+                "Expected outlier_tolerance >= 0 and outlier_overlap_s >= 0, but got "
+                f"{self.outlier_tolerance!r} and {self.outlier_overlap_s!r}.",
+                hint="use 0 to turn the marker check off",
+            )
         if not self.smooth_s >= 0:
             raise ConfigError(f"Expected smooth_s >= 0, but got {self.smooth_s!r}.")
         if self.min_samples_factor < 1:

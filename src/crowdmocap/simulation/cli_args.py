@@ -23,7 +23,6 @@ import numpy as np
 
 from crowdmocap.errors import ConfigError, OutputExistsError
 from crowdmocap.simulation.options import LANES, LOSS_MODELS, SceneOptions
-from crowdmocap.simulation.trial import simulate_trial, truth_dir, write_trial
 
 __all__ = ["add_simulate_arguments", "options_from_args", "run_simulate"]
 
@@ -138,6 +137,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     The files are written in a temporary folder beside the output and moved into
     place when complete. An existing output is refused unless ``--force``.
     """
+    # Imported here: building the parser of every command must not load the simulator.
+    from crowdmocap.simulation.trial import simulate_trial, truth_dir, write_trial
+
     out = Path(args.out)
     if out.suffix.lower() != ".c3d":
         raise ConfigError(

@@ -1,0 +1,85 @@
+"""Assignment of fragments to participant tracks; the package's cheap import."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.labeling._tables import SampleTable
+from crowdmocap.labeling.assignment import ParticipantTracks, assign_fragments
+from crowdmocap.labeling.options import LabelingOptions
+
+LANE = CircleLane(2.0)
+
+
+def _one_walker(speed: float, n_frames: int = 48) -> tuple[Capture, ParticipantTracks]:
+    """A walker's centre at ``speed`` m/s; fragment 0 its marker, fragment 1 a static ghost."""
+    s = 1.0 + speed * np.arange(n_frames) / 120
+    dense = np.full((n_frames, 2, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(s + 0.02, np.zeros(n_frames))
+    dense[:, 1, :2] = LANE.from_lane(np.full(n_frames, s[n_frames // 2]), np.zeros(n_frames))
+    dense[:, :, 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0", "*1"], 120.0, units="m")
+    ptracks = ParticipantTracks(
+        s[:, None], np.zeros((n_frames, 1)), np.ones((n_frames, 1), bool), LANE.length
+    )
+    return cap, ptracks
+
+
+def test_static_ghost_beside_a_slow_walker_is_nobody():
+    """A walker at 0.25 m/s passes a static ghost for 0.4 s (48 frames).
+
+    The ghost's offset from the walker's centre changes by 0.1 m, under the absolute
+    drift limit (0.12 m), but as much as the walker moves: it stays put, so it is no
+    marker of the walker. The walker's own marker is kept.
+    """
+    cap, ptracks = _one_walker(0.25)
+    table = SampleTable.build(cap, LANE)
+    result = assign_fragments(cap, table, ptracks, LabelingOptions())
+    assert result.participant.tolist() == [0, -1]
+
+
+def test_standing_walker_keeps_its_still_marker():
+    """A walker standing still: its (still) marker drifts by nothing relative to it."""
+    cap, ptracks = _one_walker(0.0)
+    table = SampleTable.build(cap, LANE)
+    result = assign_fragments(cap, table, ptracks, LabelingOptions())
+    assert result.participant[0] == 0
+
+
+def test_assignment_does_not_depend_on_the_chunk_size(rng):
+    """Fragments processed in chunks of any size give the same costs (exact)."""
+    n_frames, n_people = 600, 5
+    s = np.arange(n_people)[None, :] * 2.4 + 0.9 * np.arange(n_frames)[:, None] / 120
+    dense = np.full((n_frames, n_people, 3), np.nan)
+    dense[..., :2] = LANE.from_lane(s + rng.normal(0, 0.003, s.shape), np.zeros_like(s))
+    dense[..., 2] = 1.4
+    dense[rng.random((n_frames, n_people)) < 0.05] = np.nan
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(n_people)], 120.0, units="m")
+    ptracks = ParticipantTracks(s, np.zeros_like(s), np.ones(s.shape, bool), LANE.length)
+    table = SampleTable.build(cap, LANE)
+    whole = assign_fragments(cap, table, ptracks, LabelingOptions())
+    small = assign_fragments(cap, table, ptracks, LabelingOptions(), chunk_samples=37)
+    assert np.array_equal(whole.participant, small.participant)
+    assert np.array_equal(whole.mean_cost, small.mean_cost)
+    assert np.array_equal(whole.max_cost, small.max_cost)
+    truth = cap.fragment_point  # point k is walker k
+    assert np.array_equal(whole.participant, truth)
+
+
+def test_options_import_is_cheap_and_public_names_resolve():
+    """Importing the options does not import scipy nor the pipeline (PEP 562 names)."""
+    code = (
+        "import sys; import crowdmocap.labeling.options; "
+        "print('scipy' in sys.modules, 'crowdmocap.labeling.pipeline' in sys.modules); "
+        "from crowdmocap.labeling import label_capture, load_overrides; "
+        "print(callable(label_capture), callable(load_overrides))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["False", "False", "True", "True"]

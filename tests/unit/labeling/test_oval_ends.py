@@ -1,0 +1,89 @@
+"""Real oval walking: why fragments were lost at the ends of the oval (raw20-oval-real).
+
+Two causes, each with a scene that reproduces it:
+
+- at a turn the distance along the lane between two markers of one walker grows past
+  the paper's 0.13 m mean, so the complete-linkage check refused to merge two groups of
+  one walker seen together; the walker's second group became a separate chain,
+  overlapping the first, that no link or absorption could join;
+- at the ends of the oval the inner shoulder marker is often the only one the cameras
+  see, for seconds, while the walker drifts across the lane: its offset from a body
+  centre estimated from other times looked like a misfit, and it was called a ghost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import STATUS_LABELED, Capture
+from crowdmocap.geometry.lane import CircleLane, OvalLane
+from crowdmocap.labeling import label_capture
+from crowdmocap.labeling._tables import SampleTable
+from crowdmocap.labeling.grouping import group_fragments
+from crowdmocap.labeling.options import LabelingOptions
+
+from ._scenes import bodies
+
+LANE = CircleLane(2.0)
+
+
+def test_groups_of_one_walker_merge_when_a_secondary_pair_is_far_along_the_lane():
+    """Four rigid markers of one walker, two seen on frames 0-600, two on 300-900.
+
+    P (s0) and Q (s0 + 0.06 m) form one group, S (s0 + 0.09 m) and R (s0 + 0.2 m) the
+    other; Q-S is close (0.03 m) but P-R and Q-R are 0.2 m and 0.14 m apart along the
+    lane, over the 0.13 m mean of a triggering pair, yet rigid and always within
+    0.33 m: the four are one walker and make one group.
+    """
+    n_frames = 900
+    s = 1.0 + 1.0 * np.arange(n_frames) / 120
+    dense = np.full((n_frames, 4, 3), np.nan)
+    spans = [(0, 600), (0, 600), (300, 900), (300, 900)]
+    for k, (offset, (a, b)) in enumerate(zip((0.0, 0.06, 0.2, 0.09), spans, strict=True)):
+        xy = LANE.from_lane(s[a:b] + offset, np.zeros(b - a))
+        dense[a:b, k, :2] = xy
+        dense[a:b, k, 2] = 1.4 + 0.02 * k
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(4)], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    grouping = group_fragments(cap, table, eligible=np.ones(4, bool), options=LabelingOptions())
+    assert grouping.n_groups == 1
+    assert np.all(grouping.group == 0)
+
+
+def test_lone_inner_shoulder_at_an_oval_end_is_kept_and_named():
+    """Three walkers on an oval; walker 0 is seen only by its L marker for 4 s.
+
+    Meanwhile it drifts across the lane from 0.2 m inside to 0.2 m outside. The lone
+    marker must stay walker 0's L (it was called a ghost: its offset from a body centre
+    estimated from the frames around the stretch exceeded the misfit limit).
+    """
+    rng = np.random.default_rng(3)
+    lane = OvalLane(straight_length=1.65, radius=1.69)
+    rate = 120.0
+    n_frames = round(16 * rate)
+    t = np.arange(n_frames) / rate
+    n_people = 3
+    s = 0.8 * t[:, None] + lane.length * np.arange(n_people)[None, :] / n_people
+    d = np.zeros((n_frames, n_people))
+    solo = (t >= 6.0) & (t < 10.0)
+    d[:, 0] = np.interp(t, [0, 6, 10, 16], [-0.3, -0.3, 0.3, 0.3])
+    pos = bodies(s, d, lane, 1.0, np.array([1.35, 1.42, 1.48]))
+    pos += rng.normal(0, 0.002, pos.shape)
+    for role in (0, 2, 3):  # only L (index 1) is seen
+        pos[solo, 0, role] = np.nan
+    pos[[719, 1200], 0, 1] = np.nan  # the lone stretch is one fragment of its own
+    dense = pos.reshape(n_frames, n_people * 4, 3)
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], rate, units="m")
+    result = label_capture(cap, lane, n_participants=n_people)
+    c = result.capture
+    lone = np.flatnonzero(
+        (c.fragment_point == 1)
+        & (c.fragment_start <= round(7 * rate))
+        & (c.fragment_stop >= round(9 * rate))
+    )
+    assert lone.size == 1
+    f = int(lone[0])
+    assert result.status[f] == STATUS_LABELED
+    assert result.marker[f] == 1  # L
+    walker0 = result.participant[c.fragment_point == 0]  # its H marker
+    assert result.participant[f] == np.bincount(walker0[walker0 >= 0]).argmax()
