@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -297,7 +298,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         console.clear()
-        print(f"{PROG}: error: interrupted: nothing was written", file=sys.stderr)
+        print(INTERRUPTED, file=sys.stderr)
         return 130
     except Exception as exc:  # last resort: one line, never a traceback
         if args.debug:
@@ -311,5 +312,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+INTERRUPTED = f"{PROG}: error: interrupted: nothing was written"
+
+
+def run() -> None:
+    """Entry point of the ``crowdmocap`` command: exit with :func:`main`'s status.
+
+    An interrupt (Ctrl-C) at any moment, even while Python is still importing, ends the
+    process with status 130 and one line; outputs are staged, so nothing partial stays.
+    """
+    try:
+        status = main()
+    except KeyboardInterrupt:
+        status = 130
+        print(INTERRUPTED, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # Exit at once: an interrupt that lands in the interpreter's own shutdown would
+    # otherwise end the process by the signal instead of the status.
+    os._exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

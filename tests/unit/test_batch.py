@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import json
 import sys
 from pathlib import Path
@@ -385,30 +384,8 @@ def test_cli_batch_reports_a_broken_file(
     assert "Traceback" not in capsys.readouterr().err
 
 
-def _pipeline_missing() -> str | None:
-    needed = {
-        "crowdmocap.simulation": ("simulate_trial", "write_trial"),
-        "crowdmocap.io": ("read_capture", "write_trajectories_csv", "write_labeled_c3d"),
-        "crowdmocap.geometry": ("align_capture",),
-        "crowdmocap.labeling": ("label_capture",),
-        "crowdmocap.reconstruction": ("estimate_trajectories_with_report",),
-    }
-    for module, names in needed.items():
-        try:
-            loaded = importlib.import_module(module)
-        except ImportError as exc:
-            return f"{module} is not importable yet ({exc})"
-        for name in names:
-            if not hasattr(loaded, name):
-                return f"{module}.{name} does not exist yet"
-    return None
-
-
 def test_real_pipeline(tmp_path: Path, rng: np.random.Generator) -> None:
     """The acceptance scenario on the real command: a good trial and a broken one."""
-    missing = _pipeline_missing()
-    if missing:
-        pytest.skip(f"the pipeline does not run end to end yet: {missing}")
     from crowdmocap.simulation import SceneOptions, simulate_trial, write_trial
 
     scene = SceneOptions(n_participants=4, duration_s=6.0, n_static_ghosts=1)

@@ -18,9 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.analysis.single_file import single_file_measures
-from crowdmocap.analysis.text_columns import fixed_point_block, join_blocks, text_block
 from crowdmocap.data import Trajectories
 from crowdmocap.geometry.lane import Lane
+from crowdmocap.io.csv_format import float_column, format_rows, int_column, text_column
 
 __all__ = ["ANALYSIS_COLUMNS", "write_analysis_csv"]
 
@@ -87,18 +87,17 @@ def write_analysis_csv(
         handle.write((",".join(ANALYSIS_COLUMNS) + "\n").encode("ascii"))
         if n_frames == 0:
             return
-        frame_block = fixed_point_block(np.arange(n_frames, dtype=np.float64), 0)
-        time_block = fixed_point_block(time_s, 6)
+        frame_cells = int_column(np.arange(n_frames))
+        time_cells = float_column(time_s, decimals=6)
         for first in range(0, n_people, per_chunk):
             people = np.arange(first, min(first + per_chunk, n_people))
             rows = people.size * n_frames
-            who = np.repeat(people, n_frames)
-            blocks = [
-                text_block(names, who),
-                np.tile(frame_block, (people.size, 1)),
-                np.tile(time_block, (people.size, 1)),
+            columns = [
+                text_column(np.repeat(people, n_frames), names),
+                np.tile(frame_cells, (people.size, 1)),
+                np.tile(time_cells, (people.size, 1)),
             ]
             for key, decimals in _NUMERIC:
                 column = measures[key][:, people].T.reshape(rows)
-                blocks.append(fixed_point_block(column, decimals))
-            handle.write(join_blocks(blocks))
+                columns.append(float_column(column, decimals=decimals))
+            handle.write(format_rows(columns))

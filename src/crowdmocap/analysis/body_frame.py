@@ -13,36 +13,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from crowdmocap.data import STATUS_LABELED, Labeling, MarkerSet
+from crowdmocap.data import MarkerSet
 from crowdmocap.errors import InvalidDataError
 from crowdmocap.geometry.lane import Lane
 
-__all__ = ["labeled_marker_set", "loss_statistics", "walking_frame_skeletons"]
+__all__ = ["loss_statistics", "walking_frame_skeletons"]
 
 FloatArray = NDArray[np.float64]
-
-
-def labeled_marker_set(labeling: Labeling) -> MarkerSet:
-    """Scatter the labeled fragments into a :class:`MarkerSet`, without overlap checks.
-
-    The same as :meth:`Labeling.marker_set` for a valid labeling (one the pipeline has
-    already turned into a marker set), but about ten times faster on long trials
-    because it skips the search for overlapping fragments (the later one wins).
-    """
-    cap = labeling.capture
-    shape = (cap.n_frames, len(labeling.participants), len(labeling.markers))
-    positions = np.full((*shape, 3), np.nan)
-    fragment = np.flatnonzero(labeling.status == STATUS_LABELED)
-    lengths = cap.fragment_length[fragment]
-    rows = np.repeat(cap.fragment_offset[fragment] - np.cumsum(np.r_[0, lengths[:-1]]), lengths)
-    rows = rows + np.arange(rows.size)
-    frames = np.repeat(cap.fragment_start[fragment], lengths) + (
-        rows - np.repeat(cap.fragment_offset[fragment], lengths)
-    )
-    who = np.repeat(labeling.participant[fragment], lengths)
-    which = np.repeat(labeling.marker[fragment], lengths)
-    positions[frames, who, which] = cap.samples[rows]
-    return MarkerSet(cap.frame_rate, labeling.participants, labeling.markers, positions)
 
 
 def walking_frame_skeletons(

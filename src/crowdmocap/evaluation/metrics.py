@@ -18,16 +18,27 @@ from crowdmocap.geometry.lane import Lane
 
 __all__ = [
     "floor_tilt_error",
+    "match_by_distance",
     "match_participants",
     "position_error",
     "position_errors",
     "theta_r_differences",
+    "theta_r_statistics",
 ]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 #: Cost of pairing two participants never seen together (metres).
 _NO_OVERLAP_COST = 1e6
+_THETA_R_KEYS = (
+    "theta_mean_diff_rad",
+    "theta_std_rad",
+    "theta_max_rad",
+    "r_mean_diff_m",
+    "r_std_m",
+    "r_max_m",
+)
 
 
 def _check_frames(truth: Trajectories, estimate: Trajectories) -> None:
@@ -59,21 +70,45 @@ def match_participants(truth: Trajectories, estimate: Trajectories) -> dict[str,
     _check_frames(truth, estimate)
     if set(truth.participants) == set(estimate.participants):
         return {p: p for p in truth.participants}
-    counts = np.zeros((truth.n_participants, estimate.n_participants), dtype=np.int64)
+    match = match_by_distance(truth.positions, estimate.positions)
+    return {
+        truth.participants[r]: estimate.participants[int(match[r])]
+        for r in np.flatnonzero(match >= 0)
+    }
+
+
+def match_by_distance(truth: FloatArray, estimate: FloatArray) -> IntArray:
+    """Pair participants up to relabelling by their mean horizontal distance.
+
+    Parameters
+    ----------
+    truth, estimate
+        ``(n_frames, n_truth, >= 2)`` and ``(n_frames, n_estimate, >= 2)`` positions
+        of the same frames, NaN where missing.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n_truth,)`` index of the estimated participant paired with each true one
+        (Hungarian assignment minimising the sum of mean distances over the frames
+        where both are finite), -1 when left without a partner or when its partner
+        never overlaps it in time.
+    """
+    n_truth, n_estimate = truth.shape[1], estimate.shape[1]
+    counts = np.zeros((n_truth, n_estimate), dtype=np.int64)
     mean = np.zeros(counts.shape)
-    others = estimate.positions[:, :, :2]
-    for k in range(truth.n_participants):  # bounded loop: memory n_frames x n_estimate
-        dist = np.sqrt(((others - truth.positions[:, k, None, :2]) ** 2).sum(axis=-1))
+    others = estimate[:, :, :2]
+    for k in range(n_truth):  # bounded loop: memory n_frames x n_estimate
+        dist = np.sqrt(((others - truth[:, k, None, :2]) ** 2).sum(axis=-1))
         both = np.isfinite(dist)
         counts[k] = both.sum(axis=0)
         mean[k] = np.where(both, dist, 0.0).sum(axis=0) / np.maximum(counts[k], 1)
     cost = np.where(counts > 0, mean, _NO_OVERLAP_COST)
     rows, cols = linear_sum_assignment(cost)
-    return {
-        truth.participants[r]: estimate.participants[c]
-        for r, c in zip(rows, cols, strict=True)
-        if counts[r, c] > 0
-    }
+    out = np.full(n_truth, -1, dtype=np.int64)
+    good = counts[rows, cols] > 0
+    out[rows[good]] = cols[good]
+    return out
 
 
 def _aligned(truth: Trajectories, estimate: Trajectories) -> tuple[FloatArray, FloatArray]:
@@ -173,19 +208,38 @@ def theta_r_differences(
     s_est, d_est = lane.to_lane(est_xyz[..., :2])
     delta_s = np.mod(s_est - s_ref + 0.5 * lane.length, lane.length) - 0.5 * lane.length
     radius = lane.mean_radius
-    d_theta = np.abs(delta_s) / radius
-    d_r = np.abs(d_est - d_ref)
+    d_theta = delta_s / radius
+    d_r = d_est - d_ref
     ok = np.isfinite(d_theta) & np.isfinite(d_r)
-    d_theta, d_r = d_theta[ok], d_r[ok]
-    nan = float("nan")
+    return {**theta_r_statistics(d_theta[ok], d_r[ok]), "n_evaluated": int(ok.sum())}
+
+
+def theta_r_statistics(d_theta: FloatArray, d_r: FloatArray) -> dict[str, float]:
+    """Mean, standard deviation and maximum of ``|d_theta|`` and ``|d_r|``.
+
+    Parameters
+    ----------
+    d_theta, d_r
+        ``(n,)`` finite angle (rad) and radius (m) differences of the same
+        participant-frames.
+
+    Returns
+    -------
+    dict
+        The keys of the paper's section 4.2 figures: ``theta_mean_diff_rad``,
+        ``theta_std_rad``, ``theta_max_rad``, ``r_mean_diff_m``, ``r_std_m``,
+        ``r_max_m``; NaN when ``n == 0``.
+    """
+    t, r = np.abs(d_theta), np.abs(d_r)
+    if t.size == 0:
+        return dict.fromkeys(_THETA_R_KEYS, float("nan"))
     return {
-        "theta_mean_diff_rad": float(d_theta.mean()) if d_theta.size else nan,
-        "theta_std_rad": float(d_theta.std()) if d_theta.size else nan,
-        "theta_max_rad": float(d_theta.max()) if d_theta.size else nan,
-        "r_mean_diff_m": float(d_r.mean()) if d_r.size else nan,
-        "r_std_m": float(d_r.std()) if d_r.size else nan,
-        "r_max_m": float(d_r.max()) if d_r.size else nan,
-        "n_evaluated": int(d_theta.size),
+        "theta_mean_diff_rad": float(t.mean()),
+        "theta_std_rad": float(t.std()),
+        "theta_max_rad": float(t.max()),
+        "r_mean_diff_m": float(r.mean()),
+        "r_std_m": float(r.std()),
+        "r_max_m": float(r.max()),
     }
 
 

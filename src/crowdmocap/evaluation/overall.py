@@ -25,11 +25,11 @@ from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 from scipy.stats import ks_2samp
 
 from crowdmocap.data import STATUS_LABELED, Capture, Labeling, Trajectories
 from crowdmocap.errors import InvalidDataError
+from crowdmocap.evaluation.metrics import match_by_distance, theta_r_statistics
 from crowdmocap.geometry.lane import Alignment
 
 __all__ = [
@@ -37,7 +37,6 @@ __all__ = [
     "compare_theta_r",
     "degrade_capture",
     "degrade_visibility",
-    "match_trajectories",
     "run_lengths",
     "run_overall_evaluation",
     "simulate_good_and_bad",
@@ -56,6 +55,17 @@ PAPER_OVERALL: Final = {
     "r_std_m": 6.78e-2,
     "r_max_m": 4.93e-1,
 }
+
+
+def _run_bounds(series: BoolArray) -> tuple[IntArray, IntArray, IntArray]:
+    """Series index, start and stop (exclusive) of the True runs of ``(n_series, n)``."""
+    n_series, n_frames = series.shape
+    padded = np.zeros((n_series, n_frames + 2), dtype=np.int8)
+    padded[:, 1:-1] = series
+    change = np.diff(padded, axis=1)
+    row, start = np.nonzero(change == 1)
+    _, stop = np.nonzero(change == -1)
+    return row, start, stop
 
 
 def run_lengths(mask: BoolArray, *, value: bool = True, inner: bool = False) -> IntArray:
@@ -77,30 +87,17 @@ def run_lengths(mask: BoolArray, *, value: bool = True, inner: bool = False) -> 
     """
     mask = np.asarray(mask, dtype=bool)
     series = mask.reshape(mask.shape[0], -1).T  # (n_series, n_frames)
-    if not value:
-        series = ~series
-    n_series, n_frames = series.shape
-    padded = np.zeros((n_series, n_frames + 2), dtype=np.int8)
-    padded[:, 1:-1] = series
-    change = np.diff(padded, axis=1)
-    _, start = np.nonzero(change == 1)
-    _, stop = np.nonzero(change == -1)
+    _, start, stop = _run_bounds(series if value else ~series)
     lengths = (stop - start).astype(np.int64)
     if inner:
-        keep = (start > 0) & (stop < n_frames)
-        lengths = lengths[keep]
+        lengths = lengths[(start > 0) & (stop < mask.shape[0])]
     return lengths
 
 
 def _series_runs(flat: BoolArray) -> list[tuple[IntArray, IntArray]]:
     """Start and stop of the visible runs of every column of ``(n_frames, n_series)``."""
-    n_frames, n_series = flat.shape
-    padded = np.zeros((n_series, n_frames + 2), dtype=np.int8)
-    padded[:, 1:-1] = flat.T
-    change = np.diff(padded, axis=1)
-    row_s, start = np.nonzero(change == 1)
-    _, stop = np.nonzero(change == -1)
-    bounds = np.searchsorted(row_s, np.arange(n_series + 1))
+    row, start, stop = _run_bounds(flat.T)
+    bounds = np.searchsorted(row, np.arange(flat.shape[1] + 1))
     return [(start[a:b], stop[a:b]) for a, b in itertools.pairwise(bounds)]
 
 
@@ -314,36 +311,13 @@ def degrade_capture(
     )
 
 
-def match_trajectories(reference: Trajectories, estimate: Trajectories) -> IntArray:
-    """Match estimate participants to reference ones by mean horizontal distance.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(n_reference,)`` index of the matched estimate participant, -1 for none.
-    """
-    n = min(reference.n_frames, estimate.n_frames)
-    a = reference.positions[:n, :, None, :2]
-    b = estimate.positions[:n, None, :, :2]
-    distance = np.linalg.norm(a - b, axis=-1)  # (n, P, Q)
-    finite = np.isfinite(distance)
-    count = finite.sum(axis=0)
-    total = np.where(finite, distance, 0.0).sum(axis=0)
-    cost = np.where(count > 0, total / np.maximum(count, 1), 1e9)
-    out = np.full(reference.n_participants, -1, dtype=np.int64)
-    if cost.size == 0:
-        return out
-    rows, cols = linear_sum_assignment(cost)
-    good = count[rows, cols] > 0
-    out[rows[good]] = cols[good]
-    return out
-
-
 def compare_theta_r(reference: Trajectories, estimate: Trajectories) -> dict[str, Any]:
     """Differences of ``theta`` and ``r`` about the lane centre, per participant-frame.
 
-    Both trajectories must be in the same frame (the reference's lane frame).
-    Participants are matched by :func:`match_trajectories`; frames where either is
+    Both trajectories must be in the same frame (the reference's lane frame); only
+    their common first frames are compared. Participants are matched up to
+    relabelling by :func:`~crowdmocap.evaluation.metrics.match_by_distance` (two
+    reconstructions name their participants independently); frames where either is
     missing are left out.
 
     Returns
@@ -351,10 +325,11 @@ def compare_theta_r(reference: Trajectories, estimate: Trajectories) -> dict[str
     dict
         ``theta_mean_diff_rad``, ``theta_std_rad``, ``theta_max_rad`` (of the absolute
         wrapped angle difference), ``r_mean_diff_m``, ``r_std_m``, ``r_max_m`` (of the
-        absolute radius difference), the signed means, and counts.
+        absolute radius difference), the signed means (when anything was compared),
+        counts and ``participant_match``.
     """
-    match = match_trajectories(reference, estimate)
     n = min(reference.n_frames, estimate.n_frames)
+    match = match_by_distance(reference.positions[:n], estimate.positions[:n])
     matched = np.flatnonzero(match >= 0)
     ref = reference.positions[:n, matched, :2]
     est = estimate.positions[:n, match[matched], :2]
@@ -371,24 +346,11 @@ def compare_theta_r(reference: Trajectories, estimate: Trajectories) -> dict[str
         "participant_match": {
             reference.participants[i]: estimate.participants[int(match[i])] for i in matched
         },
+        **theta_r_statistics(d_theta[ok], d_r[ok]),
     }
-    if not ok.any():
-        nan = float("nan")
-        out.update(dict.fromkeys(PAPER_OVERALL, nan))
-        return out
-    t, r = np.abs(d_theta[ok]), np.abs(d_r[ok])
-    out.update(
-        {
-            "theta_mean_diff_rad": float(t.mean()),
-            "theta_std_rad": float(t.std()),
-            "theta_max_rad": float(t.max()),
-            "r_mean_diff_m": float(r.mean()),
-            "r_std_m": float(r.std()),
-            "r_max_m": float(r.max()),
-            "theta_signed_mean_rad": float(d_theta[ok].mean()),
-            "r_signed_mean_m": float(d_r[ok].mean()),
-        }
-    )
+    if ok.any():
+        out["theta_signed_mean_rad"] = float(d_theta[ok].mean())
+        out["r_signed_mean_m"] = float(d_r[ok].mean())
     return out
 
 

@@ -423,9 +423,7 @@ def _simulated_markers(
     trial = simulate_trial(scene, rng=rng)
     true = np.asarray(trial.markers_true, dtype=np.float64)
     positions = true + rng.normal(0, options.noise_m, true.shape)
-    names = tuple(getattr(trial.trajectories, "participants", ())) or tuple(
-        f"P{i + 1:02d}" for i in range(true.shape[1])
-    )
+    names = trial.trajectories.participants
     return MarkerSet(options.frame_rate, names, DEFAULT_MARKERS, positions), trial.lane
 
 

@@ -46,7 +46,16 @@ class NonFiniteSamplesWarning(UserWarning):
 CHUNK_BYTES = 1 << 24
 
 
-def _open_checked(path: str | os.PathLike[str]) -> tuple[Path, int]:
+def open_checked(path: str | os.PathLike[str]) -> tuple[Path, int]:
+    """Return the path of an existing regular file and its size in bytes.
+
+    Raises
+    ------
+    InputNotFoundError
+        When the file does not exist.
+    InvalidFileError
+        When the path is a folder or a special file.
+    """
     path = Path(path)
     if not path.exists():
         raise InputNotFoundError(
@@ -71,7 +80,7 @@ def read_c3d_layout(path: str | os.PathLike[str]) -> C3DLayout:
     InvalidFileError
         When it is not a readable C3D file.
     """
-    path, size = _open_checked(path)
+    path, size = open_checked(path)
     try:
         with path.open("rb") as handle:
             head = handle.read(BLOCK)

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any, Final
 
 from crowdmocap.data import Capture
-from crowdmocap.errors import InputNotFoundError, InvalidFileError
-from crowdmocap.io.c3d_reader import read_c3d
+from crowdmocap.errors import InvalidFileError
+from crowdmocap.io.c3d_reader import open_checked, read_c3d
 from crowdmocap.io.nexus_csv import read_nexus_csv
 
 __all__ = [
@@ -86,17 +86,7 @@ def read_capture(path: str | os.PathLike[str], *, units: str | None = None) -> C
     InvalidFileError
         When it is corrupted, truncated, or neither format.
     """
-    file = Path(path)
-    if not file.exists():
-        raise InputNotFoundError(
-            "Input file not found", path=str(path), hint="check the path and the file name"
-        )
-    if not file.is_file():
-        raise InvalidFileError(
-            "Expected a file, but got a folder or a special file",
-            path=str(path),
-            hint="give the path of a .c3d or .csv file",
-        )
+    file, _ = open_checked(path)
     try:
         c3d = _is_c3d(file)
     except OSError as exc:

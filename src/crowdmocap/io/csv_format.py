@@ -1,10 +1,13 @@
 """Vectorised CSV formatting: whole columns to bytes with numpy, no per-row Python.
 
-Each cell is rendered into a fixed-width byte matrix with a mask of the bytes to keep
-(leading zeros, padding and empty cells are dropped), and one boolean index turns
-the row-major matrix into the file's bytes. Floats use fixed six-decimal notation
-(like ``%.6f``, rounded half away from zero on the binary value times 1e6);
-non-finite floats are empty cells.
+Python's per-value formatting costs about a microsecond a field, which is seconds for
+the millions of rows of a long crowd trial. Here each column is rendered into a
+fixed-width matrix of ASCII (UTF-8) bytes, padded with NUL bytes (leading zeros, short
+names and empty cells); the matrices are joined side by side and the padding is
+dropped in one step, which leaves variable-width fields without any Python loop over
+rows. Floats use fixed-point notation with a given number of decimals (like ``%.6f``:
+the binary value times ``10**decimals`` rounded half to even); non-finite floats are
+empty cells.
 """
 
 from __future__ import annotations
@@ -14,91 +17,123 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdmocap.errors import InvalidDataError
+
 __all__ = ["Column", "float_column", "format_rows", "int_column", "text_column"]
 
-#: A rendered column: ``(bytes (n, width) uint8, keep (n, width) bool)``.
-Column = tuple[NDArray[np.uint8], NDArray[np.bool_]]
+#: A rendered column: ``(n, width)`` uint8 bytes, NUL where nothing is written.
+Column = NDArray[np.uint8]
 
-_ZERO = ord("0")
-_LIMIT = 10**12
-_TRIPLES = np.array([list(b"%03d" % k) for k in range(1000)], dtype=np.uint8)
+_PAD = 0
+_GROUP = 4
+#: ``_QUADS[k]`` is the four ASCII digits of ``k`` (``0000`` to ``9999``).
+_QUADS = np.array([list(b"%04d" % k) for k in range(10**_GROUP)], dtype=np.uint8)
+#: Scaled magnitudes from here on are formatted by :func:`numpy.char.mod` (int64 limit).
+_SCALED_LIMIT = 10**18
+_MAX_DECIMALS = 12
 
 
-def _digits(q: NDArray[np.int64], min_digits: int) -> Column:
-    """Decimal digits of non-negative integers, right-aligned, leading zeros dropped."""
-    top = int(q.max()) if q.size else 0
-    width = max(len(str(top)), min_digits)
-    out = np.empty((q.size, width), dtype=np.uint8)
+def _zero_filled(out: NDArray[np.uint8], q: NDArray[np.int64]) -> None:
+    """Write the last ``out.shape[1]`` decimal digits of ``q >= 0`` (zero-filled) into ``out``."""
     rest = q.copy()
-    for j in range(width - 1, -1, -1):
-        out[:, j] = rest % 10 + _ZERO
-        rest //= 10
-    n_digits = np.ones(q.size, dtype=np.int64)
-    for k in range(1, width):
-        n_digits += q >= 10**k
-    n_digits = np.maximum(n_digits, min_digits)
-    keep = np.arange(width)[None, :] >= (width - n_digits)[:, None]
-    return out, keep
+    stop = out.shape[1]
+    while stop > 0:
+        start = max(0, stop - _GROUP)
+        out[:, start:stop] = _QUADS[:, _GROUP - (stop - start) :][rest % 10**_GROUP]
+        rest //= 10**_GROUP
+        stop = start
+
+
+def _signed_digits(q: NDArray[np.int64], negative: NDArray[np.bool_], extra: int) -> Column:
+    """A sign byte and the digits of ``q >= 0``, then ``extra`` bytes left to the caller."""
+    top = int(q.max()) if q.size else 0
+    width = len(str(top))
+    out = np.empty((q.size, 1 + width + extra), dtype=np.uint8)
+    out[:, 0] = np.where(negative, ord("-"), _PAD)
+    _zero_filled(out[:, 1 : 1 + width], q)
+    # Leading zeros are padding, except the units digit.
+    for column in range(width - 1):
+        out[q < 10 ** (width - 1 - column), 1 + column] = _PAD
+    return out
 
 
 def int_column(values: NDArray[np.integer]) -> Column:
     """Render integers."""
-    values = np.asarray(values, dtype=np.int64)
-    digits, keep = _digits(np.abs(values), 1)
-    sign = np.full((values.size, 1), ord("-"), dtype=np.uint8)
-    return np.hstack((sign, digits)), np.hstack(((values < 0)[:, None], keep))
+    values = np.asarray(values, dtype=np.int64).ravel()
+    return _signed_digits(np.abs(values), values < 0, 0)
 
 
-def float_column(values: NDArray[np.floating]) -> Column:
-    """Render floats with six decimals; NaN and infinities give empty cells."""
-    values = np.asarray(values, dtype=np.float64)
+def float_column(values: NDArray[np.floating], *, decimals: int = 6) -> Column:
+    """Render floats in fixed-point notation; NaN and infinities give empty cells.
+
+    Parameters
+    ----------
+    values
+        ``(n,)`` numbers.
+    decimals
+        Digits after the decimal point, 0 to 12 (0 writes integers without a point).
+        Negative values that round to zero are written without a sign.
+
+    Returns
+    -------
+    Column
+        The rendered cells.
+    """
+    if not 0 <= decimals <= _MAX_DECIMALS:
+        raise InvalidDataError(f"Expected 0 <= decimals <= {_MAX_DECIMALS}, but got {decimals}.")
+    values = np.asarray(values, dtype=np.float64).ravel()
     finite = np.isfinite(values)
-    if np.any(np.abs(values[finite]) >= _LIMIT):
-        text = np.char.mod("%.6f", np.where(finite, values, 0.0)).astype("S")
-        matrix = text.view(np.uint8).reshape(values.size, -1)
-        return matrix, (matrix != 0) & finite[:, None]
-    q = np.round(np.abs(np.where(finite, values, 0.0)) * 1e6).astype(np.int64)
-    fraction = q % 1_000_000
-    digits, keep = _digits(q // 1_000_000, 1)
-    n, width = digits.shape
-    out = np.empty((n, width + 8), dtype=np.uint8)
-    mask = np.ones((n, width + 8), dtype=bool)
-    out[:, 0] = ord("-")
-    mask[:, 0] = (values < 0) & (q != 0)
-    out[:, 1 : width + 1] = digits
-    mask[:, 1 : width + 1] = keep
-    out[:, width + 1] = ord(".")
-    out[:, width + 2 : width + 5] = _TRIPLES[fraction // 1000]
-    out[:, width + 5 :] = _TRIPLES[fraction % 1000]
-    mask &= finite[:, None]
-    return out, mask
+    scale = 10**decimals
+    if np.any(np.abs(values[finite]) >= _SCALED_LIMIT / scale):
+        text = np.char.mod(f"%.{decimals}f", np.where(finite, values, 0.0)).astype("S")
+        matrix = text.view(np.uint8).reshape(values.size, -1).copy()
+        matrix[~finite] = _PAD
+        return matrix
+    q = np.rint(np.abs(np.where(finite, values, 0.0)) * scale).astype(np.int64)
+    point = 1 + decimals if decimals else 0
+    out = _signed_digits(q // scale, (values < 0) & (q != 0), point)
+    if decimals:
+        out[:, -point] = ord(".")
+        _zero_filled(out[:, 1 - point :], q % scale)
+    out[~finite] = _PAD
+    return out
 
 
 def text_column(codes: NDArray[np.integer], names: Sequence[str]) -> Column:
-    """Render ``names[codes]`` (UTF-8), for columns with few distinct strings."""
+    """Render ``names[codes]`` (UTF-8), for columns with few distinct strings.
+
+    The names are written as given: quote them for CSV beforehand when needed.
+    """
     encoded = [name.encode("utf-8") for name in names]
     width = max([len(e) for e in encoded] + [1])
-    table = np.zeros((len(encoded), width), dtype=np.uint8)
+    table = np.zeros((max(len(encoded), 1), width), dtype=np.uint8)
     for k, e in enumerate(encoded):
         table[k, : len(e)] = np.frombuffer(e, dtype=np.uint8)
-    lengths = np.array([len(e) for e in encoded], dtype=np.int64)
-    codes = np.asarray(codes, dtype=np.int64)
-    keep = np.arange(width)[None, :] < lengths[codes][:, None]
-    return table[codes], keep
+    return table[np.asarray(codes, dtype=np.int64)]
 
 
 def format_rows(columns: Sequence[Column]) -> bytes:
-    """Join rendered columns with commas and end each row with a newline."""
-    n = columns[0][0].shape[0]
-    total = sum(matrix.shape[1] for matrix, _ in columns) + len(columns)
-    out = np.empty((n, total), dtype=np.uint8)
-    keep = np.ones((n, total), dtype=bool)
+    """Join rendered columns with commas, end each row with a newline, drop the padding.
+
+    Raises
+    ------
+    InvalidDataError
+        When the columns do not all have the same number of rows.
+    """
+    if not columns:
+        return b""
+    n = columns[0].shape[0]
+    if any(matrix.shape[0] != n for matrix in columns):
+        raise InvalidDataError(
+            f"Expected every column to have {n} rows, but got "
+            f"{[matrix.shape[0] for matrix in columns]}."
+        )
+    out = np.empty((n, sum(matrix.shape[1] + 1 for matrix in columns)), dtype=np.uint8)
     at = 0
-    for matrix, mask in columns:
-        width = matrix.shape[1]
-        out[:, at : at + width] = matrix
-        keep[:, at : at + width] = mask
-        out[:, at + width] = ord(",")
-        at += width + 1
+    for matrix in columns:
+        out[:, at : at + matrix.shape[1]] = matrix
+        at += matrix.shape[1]
+        out[:, at] = ord(",")
+        at += 1
     out[:, -1] = ord("\n")
-    return out[keep].tobytes()
+    return out.tobytes().replace(b"\x00", b"")

@@ -10,6 +10,7 @@ line ends the section.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,21 @@ from crowdmocap.io.units import resolve_units, unit_factor
 __all__ = ["read_nexus_csv"]
 
 
+#: A character that ``str.strip`` or the quote stripping of :func:`_cells` would remove.
+_STRIPPED = re.compile(r'[\s"]')
+
+
 def _cells(line: str) -> list[str]:
-    return [cell.strip().strip('"') for cell in line.rstrip("\r\n").split(",")]
+    """Split a line into cells without surrounding whitespace and quotes."""
+    line = line.rstrip("\r\n")
+    cells = line.split(",")
+    if _STRIPPED.search(line) is None:  # the common case: nothing to strip, no per-cell work
+        return cells
+    return [cell.strip().strip('"') for cell in cells]
+
+
+def _first_cell(line: str) -> str:
+    return line.split(",", 1)[0].strip().strip('"')
 
 
 def _blank(line: str) -> bool:
@@ -59,7 +73,7 @@ def read_nexus_csv(path: str | os.PathLike[str], *, units: str | None = None) ->
             hint="give a C3D file or a Nexus trajectories CSV export",
         ) from exc
     lines = text.splitlines()
-    starts = [i for i, line in enumerate(lines) if _cells(line)[0].lower() == "trajectories"]
+    starts = [i for i, line in enumerate(lines) if _first_cell(line).lower() == "trajectories"]
     if not starts:
         raise InvalidFileError(
             "Expected a 'Trajectories' section in the CSV file, but found none",

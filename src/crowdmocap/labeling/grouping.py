@@ -103,6 +103,7 @@ def find_fragment_pairs(
     *,
     eligible: NDArray[np.bool_],
     options: LabelingOptions,
+    block_samples: int = 1 << 18,
 ) -> FragmentPairs:
     """Find the pairs of eligible fragments seen close together along the lane.
 
@@ -116,6 +117,8 @@ def find_fragment_pairs(
         ``(n_fragments,)`` mask of fragments to compare.
     options
         Labeling options (window ``group_max_distance_m``, sub-sampling rate).
+    block_samples
+        Sub-sampled samples processed at once (whole frames).
 
     Returns
     -------
@@ -123,9 +126,63 @@ def find_fragment_pairs(
         One row per pair seen at least once within the window on the same frame.
     """
     stride = _stride(capture.frame_rate, options.group_sample_rate_hz)
+    rows = np.flatnonzero(eligible[table.fragment] & (table.frame % stride == 0))
+    n_frag = capture.n_fragments
+    # Samples are paired on their own frame only: blocks of whole frames are processed
+    # one at a time (the gathers stay local and the temporaries small).
+    rows = rows[np.argsort(table.frame[rows], kind="stable")]
+    frame_sorted = table.frame[rows]
+    cuts = np.searchsorted(
+        frame_sorted, frame_sorted[np.arange(0, rows.size, block_samples)], side="left"
+    )
+    cuts = np.unique(np.concatenate((cuts, [rows.size])))
+    parts = [
+        _block_pairs(capture, table, rows[a:b], options)
+        for a, b in zip(cuts[:-1].tolist(), cuts[1:].tolist(), strict=True)
+    ]
+    parts = [x for x in parts if x[0].size]
+    if not parts:
+        empty_i = np.zeros(0, np.int64)
+        empty_f = np.zeros(0)
+        return FragmentPairs(empty_i, empty_i, empty_i, empty_i, empty_f, empty_f, empty_f)
+    keys = np.concatenate([x[0] for x in parts])
+    unique, inverse = np.unique(keys, return_inverse=True)
+    count = np.bincount(inverse, np.concatenate([x[1] for x in parts]))
+    mean_ds = np.bincount(inverse, np.concatenate([x[2] for x in parts])) / count
+    mean_d = np.bincount(inverse, np.concatenate([x[3] for x in parts])) / count
+    var_d = np.maximum(
+        np.bincount(inverse, np.concatenate([x[4] for x in parts])) / count - mean_d**2, 0.0
+    )
+    count = np.rint(count).astype(np.int64)
+    first = (unique // n_frag).astype(np.int64)
+    second = (unique % n_frag).astype(np.int64)
+    start = capture.fragment_start
+    stop = capture.fragment_stop
+    overlap = _count_multiples(
+        np.maximum(start[first], start[second]), np.minimum(stop[first], stop[second]), stride
+    )
+    return FragmentPairs(
+        first=first,
+        second=second,
+        n_close=count.astype(np.int64),
+        n_overlap=overlap.astype(np.int64),
+        mean_ds=mean_ds,
+        mean_distance=mean_d,
+        std_distance=np.sqrt(var_d),
+    )
+
+
+def _block_pairs(
+    capture: Capture, table: SampleTable, rows: IntArray, options: LabelingOptions
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Pair statistics of the sample ``rows`` (whole frames).
+
+    Returns, per fragment-pair key, the number of close samples and the sums of the
+    distance along the lane, of the 3-D distance and of its square.
+    """
     window = options.group_max_distance_m
     period = table.period
-    rows = np.flatnonzero(eligible[table.fragment] & (table.frame % stride == 0))
+    n_frag = capture.n_fragments
     # Wrap: samples near s = 0 are repeated at s + period (marked as copies).
     near = rows[table.s_wrapped[rows] < window]
     all_rows = np.concatenate((rows, near))
@@ -148,11 +205,9 @@ def find_fragment_pairs(
         seconds.append(all_rows[idx + k])
         ds_list.append(s_key[idx + k] - s_key[idx])
         k += 1
-    n_frag = capture.n_fragments
     if not firsts:
-        empty_i = np.zeros(0, np.int64)
-        empty_f = np.zeros(0)
-        return FragmentPairs(empty_i, empty_i, empty_i, empty_i, empty_f, empty_f, empty_f)
+        empty = np.zeros(0)
+        return np.zeros(0, np.int64), empty, empty, empty, empty
     row_a = np.concatenate(firsts)
     row_b = np.concatenate(seconds)
     ds = np.concatenate(ds_list)
@@ -162,29 +217,12 @@ def find_fragment_pairs(
     # Pairs farther apart than a body never count as close.
     keep = dist <= options.group_max_span_m
     fa, fb, ds, dist = fa[keep], fb[keep], ds[keep], dist[keep]
-    lo = np.minimum(fa, fb)
-    hi = np.maximum(fa, fb)
-    key = lo * n_frag + hi
+    key = np.minimum(fa, fb) * n_frag + np.maximum(fa, fb)
     unique, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
-    first = (unique // n_frag).astype(np.int64)
-    second = (unique % n_frag).astype(np.int64)
-    mean_ds = np.bincount(inverse, ds) / count
-    mean_d = np.bincount(inverse, dist) / count
-    var_d = np.maximum(np.bincount(inverse, dist * dist) / count - mean_d**2, 0.0)
-    start = capture.fragment_start
-    stop = capture.fragment_stop
-    overlap = _count_multiples(
-        np.maximum(start[first], start[second]), np.minimum(stop[first], stop[second]), stride
-    )
-    return FragmentPairs(
-        first=first,
-        second=second,
-        n_close=count.astype(np.int64),
-        n_overlap=overlap.astype(np.int64),
-        mean_ds=mean_ds,
-        mean_distance=mean_d,
-        std_distance=np.sqrt(var_d),
-    )
+    sums: list[FloatArray] = [
+        np.bincount(inverse, x).astype(np.float64) for x in (ds, dist, dist * dist)
+    ]
+    return unique.astype(np.int64), count.astype(np.float64), sums[0], sums[1], sums[2]
 
 
 def _max_concurrency(starts: IntArray, stops: IntArray) -> int:

@@ -5,8 +5,11 @@ walking direction (L on the left, whatever the direction and the lane shape); N 
 right-shoulder marker closer to the body's midline, R the outer one. Each participant
 gets a small skeleton template (lateral offset and height of each role) estimated from
 its own data, and fragments take roles so that one role is never held by two fragments
-of a participant at once. Also here: splitting fragments whose samples jump from one
-marker to another.
+of a participant at once. Lateral offsets are taken relative to where the crowd walks
+at each place along the lane (the real path departs from the fitted lane, most at the
+ends of an oval), and a fragment's misfit across and along the lane counts only the
+frames where another marker of its participant is seen. Also here: splitting fragments
+whose samples jump from one marker to another.
 """
 
 from __future__ import annotations
@@ -202,6 +205,9 @@ def name_markers(
     # per-sample temporaries stay the size of one participant's samples.
     by_p = assigned[np.argsort(participant[assigned], kind="stable")]
     bounds = np.searchsorted(participant[by_p], np.arange(n_p + 1))
+    profile = _lateral_profile(
+        capture, table, [by_p[bounds[p] : bounds[p + 1]] for p in range(n_p)], options
+    )
     for p in range(n_p):
         frags = by_p[bounds[p] : bounds[p + 1]]
         if frags.size == 0:
@@ -215,12 +221,78 @@ def name_markers(
             template[p],
             keep_anyway[frags],
             options,
+            profile=profile,
             halves=halves,
             thin=thin,
             n_iterations=n_iterations,
         )
         marker[frags], cost_out[frags], conflict[frags], misfit[frags] = out
     return Naming(marker, cost_out, conflict, misfit, template, direction)
+
+
+def _profile_bin(s: FloatArray, period: float, profile: FloatArray) -> IntArray:
+    n_bins = profile.size
+    return np.minimum((np.mod(s, period) * (n_bins / period)).astype(np.int64), n_bins - 1)
+
+
+def _lateral_profile(
+    capture: Capture,
+    table: SampleTable,
+    frags_of: list[IntArray],
+    options: LabelingOptions,
+    *,
+    bin_m: float = 0.25,
+    min_samples: int = 40,
+    max_spread_m: float = 0.25,
+) -> FloatArray:
+    """Where the crowd walks across the lane, by position along it.
+
+    The mean ``d`` of the body centres on frames where a participant shows all its
+    markers (their mean is the body centre, up to a constant), binned along the lane and
+    smoothed; bins with too few samples are interpolated from their neighbours. The
+    profile shrinks to 0 where the walkers' centres spread across the lane by
+    ``max_spread_m`` or more (standard deviation; it is kept whole up to 0.1 m less).
+    """
+    period = table.period
+    n_bins = max(1, int(period // bin_m))
+    total = np.zeros(n_bins)
+    square = np.zeros(n_bins)
+    count = np.zeros(n_bins)
+    for frags in frags_of:
+        if frags.size == 0:
+            continue
+        lengths = capture.fragment_length[frags]
+        local = np.repeat(np.arange(frags.size), lengths)
+        rows = (
+            capture.fragment_offset[frags][local]
+            + np.arange(local.size)
+            - np.repeat(np.cumsum(lengths) - lengths, lengths)
+        )
+        frame = table.frame[rows]
+        seen = np.bincount(frame, minlength=capture.n_frames)
+        centre = np.bincount(frame, table.d[rows], minlength=capture.n_frames) / np.maximum(
+            seen, 1
+        )
+        full = rows[seen[frame] >= options.max_markers]
+        b = _profile_bin(table.s_wrapped[full], period, total)
+        d = centre[table.frame[full]]  # the body centre of the frame
+        total += np.bincount(b, d, minlength=n_bins)
+        square += np.bincount(b, d * d, minlength=n_bins)
+        count += np.bincount(b, minlength=n_bins)
+    for _ in range(2):  # circular [1, 2, 1] / 4 smoothing
+        total = (np.roll(total, 1) + 2 * total + np.roll(total, -1)) / 4
+        square = (np.roll(square, 1) + 2 * square + np.roll(square, -1)) / 4
+        count = (np.roll(count, 1) + 2 * count + np.roll(count, -1)) / 4
+    good = count >= min_samples / 4
+    if not good.any():
+        return np.zeros(n_bins)
+    centres = np.arange(n_bins) + 0.5
+    mean = total[good] / count[good]
+    spread = np.sqrt(np.maximum(square[good] / count[good] - mean**2, 0.0))
+    # Only where the walkers follow one path (a wide lane, people walking side by side
+    # or overtaking: no common path, no profile).
+    mean *= np.clip((max_spread_m - spread) / 0.1, 0.0, 1.0)
+    return np.interp(centres, centres[good], mean, period=n_bins)
 
 
 def _name_participant(
@@ -233,6 +305,7 @@ def _name_participant(
     keep_anyway: np.ndarray,
     options: LabelingOptions,
     *,
+    profile: FloatArray,
     halves: list[int],
     thin: int,
     n_iterations: int,
@@ -259,7 +332,9 @@ def _name_participant(
     # Forward offset from the participant's centre along the lane.
     fwd_raw = sign * circular_difference(table.s_wrapped[rows], centre_s[frame_row], table.period)
     fwd_raw = np.where(np.isfinite(fwd_raw), fwd_raw, 0.0)
-    d_row = table.d[rows]
+    # Across the lane, relative to where the crowd walks at that place (the real path
+    # departs from the fitted lane, most at the ends of an oval).
+    d_row = table.d[rows] - profile[_profile_bin(table.s_wrapped[rows], table.period, profile)]
     # Initial centre across the lane: mean d of the markers seen, smoothed over time.
     est = d_row
     est_f = fwd_raw

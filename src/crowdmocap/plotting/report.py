@@ -22,7 +22,6 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from crowdmocap.analysis.body_frame import (
-    labeled_marker_set,
     loss_statistics,
     walking_frame_skeletons,
 )
@@ -440,7 +439,7 @@ def write_report(
     trajectories = result.trajectories
     if summary is None:
         summary = summarize(result)
-    marker_set = labeled_marker_set(result.labeling)
+    marker_set = result.labeling.marker_set()
     rows, table_source = participant_quality(
         summary, marker_set.visible, trajectories.frame_rate, method=result.config.method
     )

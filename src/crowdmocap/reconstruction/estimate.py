@@ -9,12 +9,17 @@ eq. 6-8 for gaps over ``long_gap_s``.
 
 1. skeleton from pairs of markers in the orientation frame (works when the four
    markers are never seen together);
-2. at every frame with at least one marker, the best combination of the
+2. wrongly labeled markers (the raw labeling's few errors) repaired or dropped
+   (:mod:`.outliers`): runs that disagree with the participant's other runs are
+   re-read as the marker that fits or dropped, markers far from the local track
+   dropped, lone islands inside long gaps that the bridge rejects dropped;
+   ``outlier_tolerance=0`` turns this off;
+3. at every frame with at least one marker, the best combination of the
    marker-implied centres, with weights measured on the trial (1 marker suffices;
    4 markers give exactly their mean);
-3. gaps bridged in lane coordinates: cubic Hermite in ``s`` with boundary velocities,
+4. gaps bridged in lane coordinates: cubic Hermite in ``s`` with boundary velocities,
    ``d`` and ``z`` between boundary levels with the sway relaxing;
-4. long gaps and the trial ends bridged by lane interpolation or by the neighbours,
+5. long gaps and the trial ends bridged by lane interpolation or by the neighbours,
    whichever measured better on artificial gaps of the same trial
    (:mod:`.calibration`); the ends never leave the lane (lane speed held, bounded).
 """
@@ -59,7 +64,7 @@ from crowdmocap.reconstruction.orientation import (
     rough_centre,
     walking_sign,
 )
-from crowdmocap.reconstruction.outliers import check_runs, check_track
+from crowdmocap.reconstruction.outliers import MarkerCheck, check_runs, check_track
 from crowdmocap.reconstruction.paper_fit import fit_paper
 from crowdmocap.reconstruction.skeleton import Skeleton, _skeleton_pairs, _skeleton_paper
 
@@ -83,6 +88,13 @@ MIN_END_S = 0.3
 MAX_JUMP = 0.03
 #: Default method: passes of the track check (drop, combine again, check again).
 TRACK_PASSES = 2
+#: Default method: bridging uncertainty (m per second of gap) allowed to a lone island
+#: along the lane, and the factor on ``track_tolerance`` allowed across it (a lone
+#: right marker, with its gait sway, lies up to 0.14 m across a long gap's bridge).
+ISLAND_SPREAD = 0.1
+ISLAND_ACROSS = 1.6
+#: Default method: height difference (m) from the bridge that alone rejects a lone island.
+ISLAND_HEIGHT = 0.05
 
 
 @dataclass(frozen=True)
@@ -141,6 +153,11 @@ class EstimationReport:
     calibration
         The self-calibration of the default method (None for the paper's, or when
         fewer than two participants).
+    marker_check
+        Default method: what the checks of wrongly labeled markers changed
+        (:mod:`.outliers`): samples re-read as another marker, samples dropped as
+        disagreeing with the participant's other markers or with its track, frames
+        of lone islands dropped (None for the paper's method or with the checks off).
     """
 
     method: str
@@ -148,6 +165,7 @@ class EstimationReport:
     skeleton: Skeleton
     participants: tuple[ParticipantReport, ...]
     calibration: Calibration | None = None
+    marker_check: dict[str, int] | None = None
 
     @property
     def used_mean_skeleton(self) -> tuple[str, ...]:
@@ -163,6 +181,7 @@ class EstimationReport:
             "used_mean_skeleton": list(self.used_mean_skeleton),
             "participants": [r.to_dict() for r in self.participants],
             "calibration": None if self.calibration is None else self.calibration.to_dict(),
+            "marker_check": None if self.marker_check is None else dict(self.marker_check),
         }
 
 
@@ -220,10 +239,11 @@ def estimate_trajectories_with_report(
     alpha = estimate_orientation(lane, rough, sign=sign, mode="lane")
     if options.orientation == "velocity":
         alpha = _velocity_alpha(marker_set, lane, options, alpha, sign)
+    checks: dict[str, int] = {}
     if method == "paper":
         out, source, skeleton, cal = _estimate_paper(marker_set, lane, options, alpha, sign)
     else:
-        out, source, skeleton, cal = _estimate_default(marker_set, lane, options, alpha)
+        out, source, skeleton, cal = _estimate_default(marker_set, lane, options, alpha, checks)
     source[~has.any(axis=0)[None, :].repeat(has.shape[0], 0)] = SOURCE_ABSENT
     out[source == SOURCE_ABSENT] = np.nan
     trajectories = Trajectories(
@@ -239,6 +259,7 @@ def estimate_trajectories_with_report(
         skeleton,
         _participant_reports(marker_set, skeleton, source, has),
         cal,
+        checks or None,
     )
     return trajectories, report
 
@@ -306,7 +327,11 @@ def _lane_series(
 
 
 def _estimate_default(
-    marker_set: MarkerSet, lane: Lane, options: EstimationOptions, alpha: FloatArray
+    marker_set: MarkerSet,
+    lane: Lane,
+    options: EstimationOptions,
+    alpha: FloatArray,
+    checks: dict[str, int],
 ) -> tuple[FloatArray, NDArray[np.int8], Skeleton, Calibration | None]:
     positions = marker_set.positions
     visible = marker_set.visible
@@ -318,21 +343,32 @@ def _estimate_default(
         skeleton = _skeleton_paper(positions, marker_set.markers)
     centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
     if options.outlier_tolerance > 0:
-        centres, visible = _check_markers(positions, centres, alpha, skeleton, options, fr)
+        check = _check_markers(positions, centres, alpha, skeleton, options, fr)
+        centres, visible = check.centres, check.visible
+        checks["relabeled_samples"] = check.relabeled
+        checks["dropped_samples"] = check.dropped
+        checks["far_from_track_samples"] = 0
     horizontal, vertical = subset_weights(centres, visible)
     centre = combine_centres(centres, visible, horizontal, vertical)
     if options.outlier_tolerance > 0:
+        # Both are fresh arrays of the marker check (never the marker set's own).
+        cols = np.arange(n_part)
         for _ in range(TRACK_PASSES):
             far = check_track(
-                centres, visible, centre,
+                centres[:, cols], visible[:, cols], centre[:, cols],
                 half=max(1, round(options.track_window_s * fr / 2)),
                 tolerance=options.track_tolerance,
             )  # fmt: skip
-            if not far.any():
+            hit = far.any(axis=(0, 2))
+            if not hit.any():
                 break
-            visible = visible & ~far
-            centres = np.where(far[..., None], np.nan, centres)
-            centre = combine_centres(centres, visible, horizontal, vertical)
+            cols, far = cols[hit], far[:, hit]
+            checks["far_from_track_samples"] += int(far.sum())
+            visible[:, cols] &= ~far
+            centres[:, cols] = np.where(far[..., None], np.nan, centres[:, cols])
+            centre[:, cols] = combine_centres(
+                centres[:, cols], visible[:, cols], horizontal, vertical
+            )
     has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
     centre = _smooth(centre, visible.sum(axis=2), round(options.smooth_s * fr / 2))
     s, d, z = _lane_series(lane, centre, has, fr)
@@ -342,6 +378,11 @@ def _estimate_default(
     relax = options.relax_s * fr
     vmax = options.max_speed / fr
     amax = options.max_acceleration / fr**2
+    if options.outlier_tolerance > 0:
+        lone = _lone_islands(s, d, z, has, options, fr, (vw, lw, relax, vmax, amax))
+        checks["lone_island_frames"] = int(lone.sum())
+        has = has & ~lone
+        s, d, z = (np.where(lone, np.nan, series) for series in (s, d, z))
     s1, d1, z1 = s.copy(), d.copy(), z.copy()
     source = np.full((n, n_part), SOURCE_MARKERS, dtype=np.int8)
     gaps = []
@@ -386,19 +427,79 @@ def _check_markers(
     skeleton: Skeleton,
     options: EstimationOptions,
     frame_rate: float,
-) -> tuple[FloatArray, NDArray[np.bool_]]:
+) -> MarkerCheck:
     """Repair or drop the marker runs that disagree with the others (:mod:`.outliers`)."""
-    out = centres.copy()
     min_overlap = max(1, round(options.outlier_overlap_s * frame_rate))
     step = options.max_speed / frame_rate
-    for p in range(positions.shape[1]):
-        check = check_runs(
-            positions[:, p], centres[:, p], alpha[:, p], skeleton.offsets[p],
-            tolerance=options.outlier_tolerance, min_overlap=min_overlap,
-            jump=MAX_JUMP + step, step=step,
+    return check_runs(
+        positions, centres, alpha, skeleton.offsets,
+        tolerance=options.outlier_tolerance, min_overlap=min_overlap,
+        jump=MAX_JUMP + step, step=step,
+    )  # fmt: skip
+
+
+def _lone_islands(
+    s: FloatArray,
+    d: FloatArray,
+    z: FloatArray,
+    has: NDArray[np.bool_],
+    options: EstimationOptions,
+    fr: float,
+    widths: tuple[int, int, float, float, float],
+) -> NDArray[np.bool_]:
+    """Short islands of data between long gaps that the bridge across them rejects.
+
+    A few samples of a neighbour given to a participant who is otherwise unseen
+    form an island no track check can judge (nothing around it); bridged along the
+    lane from the data outside, the island lies outside the ellipsoid around the
+    bridge with half-axes ``track_tolerance`` plus :data:`ISLAND_SPREAD` per second
+    of the gap along the lane, :data:`ISLAND_ACROSS` times ``track_tolerance``
+    across it and :data:`ISLAND_HEIGHT` in height. Interior islands only (the trial
+    ends have one side of data).
+    """
+    n, n_part = has.shape
+    out = np.zeros(has.shape, dtype=bool)
+    longest = max(1, round(options.track_window_s * fr / 2))
+    vw, lw, relax, vmax, amax = widths
+    for p in range(n_part):
+        starts, stops = find_runs(has[:, p])
+        if starts.size < 3:
+            continue
+        before = np.concatenate(([0], starts[1:] - stops[:-1]))
+        after = np.concatenate((starts[1:] - stops[:-1], [0]))
+        lone = ((stops - starts) <= longest) & (before >= longest) & (after >= longest)
+        if not lone.any():
+            continue
+        frames = np.concatenate(
+            [np.arange(a, b) for a, b in zip(starts[lone], stops[lone], strict=True)]
+        )
+        kept = has[:, p].copy()
+        kept[frames] = False
+        a, b = find_gaps(kept)
+        filled, sf, df, zf = fill_lane(
+            s[:, p], d[:, p], z[:, p], kept, a, b,
+            velocity_width=vw, level_width=lw, relax=relax, vmax=vmax, amax=amax,
         )  # fmt: skip
-        out[:, p] = check.centres
-    return out, np.asarray(~np.isnan(out[..., 0]), dtype=bool)
+        bridge_s = np.full(n, np.nan)
+        bridge_d = np.full(n, np.nan)
+        bridge_s[filled], bridge_d[filled] = sf, df
+        _, which = gap_frames(a, b)
+        span = np.full(n, np.nan)
+        span[filled] = ((b - a - 1) / fr)[which]
+        bridge_z = np.full(n, np.nan)
+        bridge_z[filled] = zf
+        # Normalised distance to the bridge: along (its uncertainty grows with the
+        # gap), across and in height (a foreign marker is off in both).
+        along = (s[frames, p] - bridge_s[frames]) / (
+            options.track_tolerance + ISLAND_SPREAD * span[frames]
+        )
+        across = (d[frames, p] - bridge_d[frames]) / (ISLAND_ACROSS * options.track_tolerance)
+        height = (z[frames, p] - bridge_z[frames]) / ISLAND_HEIGHT
+        wrong = along**2 + across**2 + height**2 > 1.0
+        island = np.repeat(np.arange(int(lone.sum())), (stops - starts)[lone])
+        far = np.bincount(island, weights=wrong) > 0.5 * np.bincount(island)
+        out[frames[far[island]], p] = True
+    return out
 
 
 def _smooth(centre: FloatArray, n_markers: NDArray[np.int64], half: int) -> FloatArray:

@@ -7,22 +7,26 @@ neighbour a metre away. With the skeleton and the orientation known, every measu
 marker implies a centre (eq. 4), and it can also be read *as if it were* each other
 marker. Wrong labels show as implied centres that disagree:
 
-1. **with the other markers** (:func:`check_runs`): every run of a marker (a maximal
-   stretch of frames where it is measured) is compared with the leave-one-out
-   combination of the participant's other markers at the frames they are seen
-   together. A run whose mean disagreement exceeds ``tolerance`` is re-read as the
-   marker that fits (``N``/``R`` or ``L``/``R`` swaps) or dropped. Overlapping runs
-   that disagree with each other are decided worst first, so the right one stays.
-2. **with the smooth track** (:func:`check_track`): runs never seen with another
-   marker, and single samples, are compared with the track bridged across them
-   from the data around (in lane coordinates); a run or sample further than
-   ``tolerance`` plus the bridging uncertainty is re-read or dropped.
+1. **with the other runs** (:func:`check_runs`): a run is a stretch of frames where
+   one marker is measured, split where it jumps (another marker took the label).
+   Runs seen together whose implied centres agree, and runs that continue one
+   another across a pause of a few frames, form groups (connected components);
+   of two groups that disagree while seen together, the larger is the
+   participant. The runs of the smaller are re-read as the marker that agrees
+   with the larger (``N``/``R`` or ``L``/``R`` swaps) or dropped.
+2. **with the local track** (:func:`check_track`): a marker whose implied centre
+   lies far from a local straight line through the participant's combined
+   centres (a few tenths of a second) is dropped: short stretches of a
+   neighbour's samples, seen alone or with the participant's own markers.
 
-Both work per participant, vectorised over frames and runs.
+The estimation also drops lone islands of data inside long gaps that the bridge
+across them rejects (``estimate._lone_islands``). Both checks are vectorised over
+frames, runs and participants.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +34,6 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from crowdmocap.reconstruction._windows import WindowSums
 from crowdmocap.reconstruction.orientation import rotate_z
 
 FloatArray = NDArray[np.float64]
@@ -41,6 +44,18 @@ __all__ = ["MarkerCheck", "check_runs", "check_track"]
 
 #: Disagreements are clipped at this distance (m) before averaging over a run.
 CLIP = 0.5
+#: A pair of markers agrees within this factor times the given percentile of its
+#: distances over the trial, when that exceeds the tolerance.
+SPREAD_FACTOR = 2.0
+SPREAD_PERCENTILE = 95.0
+#: ... but never beyond this factor times the tolerance.
+SPREAD_MAX = 3.0
+#: The percentile is taken over at most about this many evenly spread frames.
+SPREAD_SAMPLES = 20000
+#: A losing run that fits no other marker is dropped only when it lies further
+#: than this factor times the tolerance from the winners (a gap costs more than a
+#: marker a few centimetres off).
+DROP_FACTOR = 3.0
 #: Runs separated by at most this many frames are tested for continuity.
 MAX_BRIDGE = 5
 
@@ -69,27 +84,37 @@ class MarkerCheck:
 
 
 def _runs(
-    visible: BoolArray, own: FloatArray, jump: float
+    visible: BoolArray, own: FloatArray, jump: float, block: int
 ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
     """Runs of every marker: ``(marker, start, stop)`` and a frame-to-run index.
 
     A run is a stretch of consecutive measured frames of one marker, split where
     its own implied centre ``own`` (``(n, M, 3)``) jumps by more than ``jump``
-    between frames (another physical marker took over the label).
+    between frames (another physical marker took over the label), and at every
+    multiple of ``block`` (participants laid end to end).
     """
     n, n_mark = visible.shape
-    run_id = np.full((n, n_mark), -1, dtype=np.int64)
     moved = own[1:, :, :2] - own[:-1, :, :2]  # NaN across gaps
-    step = moved[..., 0] ** 2 + moved[..., 1] ** 2
-    broken = np.concatenate((np.zeros((1, n_mark), dtype=bool), step > jump**2), axis=0)
-    start = visible & (~np.concatenate((np.zeros((1, n_mark), bool), visible[:-1])) | broken)
-    counter = np.cumsum(start.T.ravel()).reshape(n_mark, n).T - 1
-    run_id[visible] = counter[visible]
-    n_runs = int(start.sum())
-    marker = np.repeat(np.arange(n_mark), start.sum(axis=0)).astype(np.int64)
-    starts = np.flatnonzero(start.T.ravel()) % n
-    sizes = np.bincount(run_id[visible], minlength=n_runs)
-    return marker, starts.astype(np.int64), (starts + sizes).astype(np.int64), run_id
+    with np.errstate(invalid="ignore"):
+        broken = np.ones((n, n_mark), dtype=bool)
+        broken[1:] = (moved[..., 0] ** 2 + moved[..., 1] ** 2 > jump**2) | ~visible[:-1]
+    broken[::block] = True
+    start = visible & broken
+    end = np.ones((n, n_mark), dtype=bool)
+    end[:-1] = start[1:] | ~visible[1:]
+    end &= visible
+    # Marker-major order: the runs of marker 0, then of marker 1, ...
+    flat_start = start.T.ravel()
+    counter = np.cumsum(flat_start) - 1
+    run_id = np.where(visible.T.ravel(), counter, -1).reshape(n_mark, n).T
+    first = np.flatnonzero(flat_start)
+    last = np.flatnonzero(end.T.ravel())
+    return (
+        (first // n).astype(np.int64),
+        (first % n).astype(np.int64),
+        (last % n + 1).astype(np.int64),
+        run_id,
+    )
 
 
 def _continuity_edges(
@@ -101,6 +126,7 @@ def _continuity_edges(
     run_id: IntArray,
     tolerance: float,
     step: float,
+    block: int,
 ) -> tuple[IntArray, IntArray, BoolArray]:
     """Runs that continue one another: one starts up to ``MAX_BRIDGE`` frames after the other ends.
 
@@ -115,7 +141,7 @@ def _continuity_edges(
     firsts, seconds, agrees = [], [], []
     for g in range(1, MAX_BRIDGE + 1):
         at = ends + g
-        inside = np.flatnonzero(at < n)
+        inside = np.flatnonzero((at < n) & (at // block == ends // block))
         for m in range(n_mark):
             r1 = inside
             r2 = run_id[at[r1], m]
@@ -155,23 +181,32 @@ def _pair_edges(
     """Pairs of runs seen together at least ``min_overlap`` frames, and whether they agree.
 
     Two runs agree when the mean distance between their implied centres over the
-    frames they share is at most ``tolerance``.
+    frames they share is at most ``tolerance`` or, for a pair of markers whose
+    implied centres the gait spreads more, :data:`SPREAD_FACTOR` times the
+    :data:`SPREAD_PERCENTILE` percentile of their distance over the trial (the
+    wrong labels are far too few to move it), at most :data:`SPREAD_MAX` times
+    ``tolerance``.
     """
     n_mark = visible.shape[1]
-    keys, counts, totals = [], [], []
+    keys, counts, totals, limits = [], [], [], []
+    flat = own[..., :2]
     for i in range(n_mark):
         for j in range(i + 1, n_mark):
-            both = visible[:, i] & visible[:, j]
-            if not both.any():
+            rows = np.flatnonzero(visible[:, i] & visible[:, j])
+            if rows.size == 0:
                 continue
-            key = run_id[both, i] * n_runs + run_id[both, j]
-            diff = own[both, i, :2] - own[both, j, :2]
-            dist = np.minimum(np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2), CLIP)
+            key = run_id[rows, i] * n_runs + run_id[rows, j]
+            diff = flat[rows, i] - flat[rows, j]
+            dist = np.minimum(np.sqrt(np.einsum("ij,ij->i", diff, diff)), CLIP)
             # Two runs share one stretch of frames: the keys come in blocks.
             head = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))
             keys.append(key[head])
             counts.append(np.diff(np.append(head, key.size)))
             totals.append(np.add.reduceat(dist, head))
+            # The gait (shoulder yaw, head sway) spreads some pairs more than others.
+            sample = dist[:: max(1, dist.size // SPREAD_SAMPLES)]
+            spread = SPREAD_FACTOR * float(np.percentile(sample, SPREAD_PERCENTILE))
+            limits.append(np.full(head.size, min(max(tolerance, spread), SPREAD_MAX * tolerance)))
     if not keys:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty, np.zeros(0, dtype=bool)
@@ -179,14 +214,14 @@ def _pair_edges(
     count = np.concatenate(counts)
     mean = np.concatenate(totals) / np.maximum(count, 1)
     keep = count >= min_overlap
-    key, mean = key[keep], mean[keep]
-    return (key // n_runs).astype(np.int64), (key % n_runs).astype(np.int64), mean <= tolerance
+    key, mean, within = key[keep], mean[keep], np.concatenate(limits)[keep]
+    return (key // n_runs).astype(np.int64), (key % n_runs).astype(np.int64), mean <= within
 
 
 def _relabel_scores(
     own: FloatArray,
-    positions: FloatArray,
-    turned: FloatArray,
+    measured: Callable[[IntArray], FloatArray],
+    turned: Callable[[IntArray], FloatArray],
     trusted: BoolArray,
     run_id: IntArray,
     losers: IntArray,
@@ -195,7 +230,9 @@ def _relabel_scores(
     """Frames judged and mean distance of each loser run, read as each marker.
 
     The reference is the plain mean of the centres the trusted markers imply, at
-    the frames the run shares with them.
+    the frames the run shares with them; ``measured(rows)`` gives the ``(k, M, 3)``
+    markers at those rows and ``turned(rows)`` the skeleton offsets turned by the
+    orientation there.
     """
     n_mark = own.shape[1]
     count = np.zeros(n_runs)
@@ -209,7 +246,7 @@ def _relabel_scores(
     if rows.size == 0:
         return count, score
     ref = np.where(trusted[rows][..., None], own[rows], 0.0).sum(axis=1) / n_trusted[:, None]
-    read = positions[rows, cols][:, None, :] - turned[rows]  # (k, M, 3) as each marker
+    read = measured(rows)[np.arange(rows.size), cols][:, None, :] - turned(rows)
     dist = np.minimum(np.linalg.norm(read - ref[:, None, :], axis=-1), CLIP)
     ids = run_id[rows, cols]
     count = np.bincount(ids, minlength=n_runs).astype(np.float64)
@@ -242,13 +279,14 @@ def check_runs(
     Parameters
     ----------
     positions
-        ``(n, M, 3)`` measured markers of one participant, NaN where missing.
+        ``(n, M, 3)`` measured markers of one participant, NaN where missing, or
+        ``(n, P, M, 3)`` for every participant at once.
     own
-        ``(n, M, 3)`` the centres they imply as labeled, ``Z_m - R_z(alpha) L_m``.
+        Same shape: the centres they imply as labeled, ``Z_m - R_z(alpha) L_m``.
     alpha
-        ``(n,)`` orientation (walking direction).
+        ``(n,)`` or ``(n, P)`` orientation (walking direction).
     offsets
-        ``(M, 3)`` the participant's skeleton.
+        ``(M, 3)`` or ``(P, M, 3)`` skeleton offsets.
     tolerance
         Largest mean disagreement (m) of two right runs.
     min_overlap
@@ -263,19 +301,48 @@ def check_runs(
     Returns
     -------
     MarkerCheck
-        With ``(n, M, 3)`` centres and ``(n, M)`` visibility.
+        Centres and visibility shaped as ``own`` and its first axes.
     """
+    single = own.ndim == 3
+    if single:
+        positions, own, alpha, offsets = (
+            positions[:, None],
+            own[:, None],
+            alpha[:, None],
+            offsets[None],
+        )
+    n, n_part, n_mark = own.shape[:3]
+    # Participants laid end to end along one time axis: one pass for everybody.
+    given = own
+    own = own.transpose(1, 0, 2, 3).reshape(n_part * n, n_mark, 3)
+    if np.may_share_memory(own, given):
+        own = own.copy()
+    alpha = alpha.T.reshape(-1)
     visible = ~np.isnan(own[..., 0])
-    centres = own.copy()
-    marker, starts, stops, run_id = _runs(visible, own, jump)
+    centres = own  # changed only after every comparison is made
+
+    def turned(rows: IntArray) -> FloatArray:
+        return rotate_z(alpha[rows][:, None], offsets[rows // n])
+
+    def measured(rows: IntArray) -> FloatArray:
+        return positions[rows % n, rows // n]  # (k, M, 3)
+
+    def result(relabeled: int, dropped: int) -> MarkerCheck:
+        out = centres.reshape(n_part, n, n_mark, 3).transpose(1, 0, 2, 3)
+        kept = visible.reshape(n_part, n, n_mark).transpose(1, 0, 2)
+        if single:
+            return MarkerCheck(out[:, 0], kept[:, 0], relabeled, dropped)
+        return MarkerCheck(out, kept, relabeled, dropped)
+
+    marker, starts, stops, run_id = _runs(visible, own, jump, n)
     n_runs = marker.size
     first, second, agree = _pair_edges(own, visible, run_id, n_runs, tolerance, min_overlap)
-    f2, s2, a2 = _continuity_edges(own, alpha, marker, starts, stops, run_id, tolerance, step)
+    f2, s2, a2 = _continuity_edges(own, alpha, marker, starts, stops, run_id, tolerance, step, n)
     first = np.concatenate((first, f2))
     second = np.concatenate((second, s2))
     agree = np.concatenate((agree, a2))
     if agree.all():
-        return MarkerCheck(centres, visible, 0, 0)
+        return result(0, 0)
     n_comp, comp = connected_components(
         coo_matrix((np.ones(int(agree.sum())), (first[agree], second[agree])), (n_runs, n_runs)),
         directed=False,
@@ -298,23 +365,24 @@ def check_runs(
             accepted[c] = True
     losers = np.flatnonzero(~accepted[comp])
     if losers.size == 0:
-        return MarkerCheck(centres, visible, 0, 0)
-    turned = rotate_z(alpha[:, None], offsets[None])  # (n, M, 3)
+        return result(0, 0)
     run_of = np.where(run_id >= 0, run_id, n_runs)
     trusted = visible & np.append(accepted[comp], False)[run_of]
-    count, score = _relabel_scores(own, positions, turned, trusted, run_of, losers, n_runs)
+    count, score = _relabel_scores(own, measured, turned, trusted, run_of, losers, n_runs)
     relabeled = dropped = 0
     for r in losers.tolist():  # few per participant
         best = int(np.argmin(score[r]))
-        m, frames = int(marker[r]), slice(starts[r], stops[r])
+        m, rows = int(marker[r]), np.arange(starts[r], stops[r])
         if count[r] >= min_overlap and score[r, best] <= tolerance and best != m:
-            centres[frames, m] = positions[frames, m] - turned[frames, best]
-            relabeled += stops[r] - starts[r]
+            centres[rows, m] = measured(rows)[:, m] - turned(rows)[:, best]
+            relabeled += rows.size
+        elif count[r] < min_overlap or score[r, m] <= DROP_FACTOR * tolerance:
+            continue  # not far enough to be worth the gap its dropping would make
         else:
-            centres[frames, m] = np.nan
-            visible[frames, m] = False
-            dropped += stops[r] - starts[r]
-    return MarkerCheck(centres, visible, relabeled, dropped)
+            centres[rows, m] = np.nan
+            visible[rows, m] = False
+            dropped += rows.size
+    return result(relabeled, dropped)
 
 
 def check_track(
@@ -350,16 +418,43 @@ def check_track(
     -------
     ``(n, P, M)`` markers to drop.
     """
-    far = np.zeros(visible.shape, dtype=bool)
-    count = visible.sum(axis=2).astype(np.float64)
-    for p in range(visible.shape[1]):
-        rows = np.flatnonzero(count[:, p] > 0)
-        if rows.size == 0:
-            continue
-        w = count[:, p]
-        value = np.where(w[:, None] > 0, centre[:, p, :2] * w[:, None], 0.0)
-        track, _, _ = WindowSums(w, value).fit(rows - half, rows + half, rows.astype(float), 2)
-        diff = centres[rows, p, :, :2] - track[:, None, :]
-        dist = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
-        far[rows, p] = visible[rows, p] & (dist > tolerance)
-    return far
+    track = _local_line(centre[..., :2], visible.sum(axis=2).astype(np.float64), half)
+    diff = centres[..., :2] - track[:, :, None, :]
+    with np.errstate(invalid="ignore"):
+        far = visible & (diff[..., 0] ** 2 + diff[..., 1] ** 2 > tolerance**2)
+    return np.asarray(far, dtype=bool)
+
+
+def _local_line(values: FloatArray, weight: FloatArray, half: int) -> FloatArray:
+    """Weighted local straight line over ``+-half`` frames, at every frame, every column.
+
+    ``values`` ``(n, P, k)`` (NaN where ``weight`` is 0), ``weight`` ``(n, P)``; a
+    window with a single frame of data gives that value, an empty one NaN.
+    """
+    n = weight.shape[0]
+    frames = np.arange(n, dtype=np.float64)[:, None]
+    w = weight
+    y = np.where(w[..., None] > 0, values, 0.0) * w[..., None]
+
+    def cum(a: FloatArray) -> FloatArray:
+        return np.concatenate((np.zeros((1, *a.shape[1:])), np.cumsum(a, axis=0)))
+
+    c0, c1, c2 = cum(w), cum(w * frames), cum(w * frames**2)
+    cy0, cy1 = cum(y), cum(y * frames[..., None])
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    s0, m1, m2 = c0[hi] - c0[lo], c1[hi] - c1[lo], c2[hi] - c2[lo]
+    t = frames
+    s1 = m1 - t * s0
+    s2 = m2 - 2 * t * m1 + t * t * s0
+    y0 = cy0[hi] - cy0[lo]
+    y1 = (cy1[hi] - cy1[lo]) - t[..., None] * y0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = s0 * s2 - s1 * s1
+        line = det > 1e-9 * np.maximum(s0 * s0, 1.0)
+        safe = np.where(line, det, 1.0)[..., None]
+        intercept = (s2[..., None] * y0 - s1[..., None] * y1) / safe
+        constant = y0 / s0[..., None]
+    out = np.where(line[..., None], intercept, constant)
+    out[s0 <= 0] = np.nan
+    return out

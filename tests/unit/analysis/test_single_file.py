@@ -13,7 +13,6 @@ from crowdmocap.analysis import (
     walking_direction,
     write_analysis_csv,
 )
-from crowdmocap.analysis.text_columns import fixed_point_block, join_blocks, text_block
 from crowdmocap.data import Trajectories
 from crowdmocap.errors import InvalidDataError
 from crowdmocap.geometry.lane import CircleLane
@@ -121,30 +120,6 @@ def test_options_are_checked() -> None:
         single_file_measures(traj, CircleLane(RADIUS), speed_window_s=0.0)
     assert walking_direction(np.array([np.nan])) == 1
     assert walking_direction(np.array([-1.0, -2.0, 3.0])) == -1
-
-
-def test_fixed_point_block_matches_python_formatting(rng: np.random.Generator) -> None:
-    values = np.concatenate(
-        (
-            rng.normal(0, 30, 500),
-            [0.0, -0.0, -0.00004, 0.00005, 12345.6789, -9999.99995, 1e-9, 99999.0],
-        )
-    )
-    for decimals in (0, 4, 6):
-        text = join_blocks([fixed_point_block(values, decimals)]).decode().splitlines()
-        expected = [f"{v:.{decimals}f}" for v in values]
-        expected = [e[1:] if e.startswith("-") and float(e) == 0 else e for e in expected]
-        # Ties may round either way; every other value must match Python exactly.
-        mismatch = [(a, b, v) for a, b, v in zip(text, expected, values, strict=True) if a != b]
-        for written, _, value in mismatch:
-            assert abs(float(written) - value) <= 0.5 * 10.0**-decimals + 1e-12
-        assert len(mismatch) <= 2
-
-
-def test_blocks_write_empty_fields_for_nan() -> None:
-    block = fixed_point_block(np.array([np.nan, 1.5, np.inf]), 2)
-    names = text_block(["x", '"a,b"'], np.array([0, 1, 0]))
-    assert join_blocks([names, block]) == b'x,\n"a,b",1.50\nx,\n'
 
 
 def test_analysis_csv_round_trip(tmp_path) -> None:

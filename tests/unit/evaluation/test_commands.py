@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
@@ -17,34 +16,10 @@ from crowdmocap.evaluation import commands, robustness
 HEADER = "point,first_frame,last_frame,label,participant,marker,status\n"
 
 
-def _available(module: str, name: str) -> bool:
-    if importlib.util.find_spec(module) is None:
-        return False
-    return hasattr(importlib.import_module(module), name)
-
-
-needs_io = pytest.mark.skipif(
-    not _available("crowdmocap.io", "read_markers_csv"), reason="crowdmocap.io not ready"
-)
-needs_estimation = pytest.mark.skipif(
-    not _available("crowdmocap.reconstruction", "estimate_trajectories_with_report"),
-    reason="crowdmocap.reconstruction not ready",
-)
-needs_pipeline = pytest.mark.skipif(
-    not (
-        _available("crowdmocap.simulation", "simulate_trial")
-        and _available("crowdmocap.labeling", "label_capture")
-        and _available("crowdmocap.io", "write_markers_csv")
-    ),
-    reason="simulator, labeling or io not ready",
-)
-
-
 def _lines(*rows: str) -> str:
     return HEADER + "".join(row + "\n" for row in rows)
 
 
-@needs_io
 def test_labeling_prints_one_json_object(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     truth, result = tmp_path / "truth", tmp_path / "result"
     truth.mkdir()
@@ -89,7 +64,6 @@ def test_robustness_refuses_a_non_empty_folder(tmp_path: Path) -> None:
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
 
 
-@needs_estimation
 def test_robustness_command_writes_csv_and_figure(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -123,7 +97,6 @@ def test_robustness_command_writes_csv_and_figure(
         assert cells[(0.9, 2.0)] > cells[(0.05, 0.1)]  # error grows with loss
 
 
-@needs_pipeline
 def test_labeling_end_to_end_on_a_simulated_trial(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -9,6 +9,7 @@ from crowdmocap.data import Trajectories
 from crowdmocap.errors import InvalidDataError
 from crowdmocap.evaluation.metrics import (
     floor_tilt_error,
+    match_by_distance,
     match_participants,
     position_error,
     position_errors,
@@ -74,6 +75,16 @@ def test_known_offsets_and_missing_samples() -> None:
     assert three_d["mean_m"] == pytest.approx(0.05)
     errors = position_errors(truth, _trajectories(moved, IDS))
     assert np.isinf(errors[:10, 0]).all()
+
+
+def test_match_by_distance_leaves_out_partners_never_seen_together() -> None:
+    positions = _ring(n_frames=20, n=3)
+    truth, estimate = positions.copy(), positions[:, [2, 0]].copy()
+    truth[10:, 1] = np.nan
+    estimate[:10, 0] = np.nan  # truth 2 is seen on frames 10.. only: paired
+    assert match_by_distance(truth, estimate).tolist() == [1, -1, 0]
+    # The only partner of a participant is seen only where it is not.
+    assert match_by_distance(truth[:, 1:2], estimate[:, 0:1]).tolist() == [-1]
 
 
 def test_statistics_on_a_known_distribution() -> None:

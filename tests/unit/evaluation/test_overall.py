@@ -127,20 +127,6 @@ def test_theta_difference_wraps_around() -> None:
     assert result["theta_mean_diff_rad"] == pytest.approx(0.01)
 
 
-def _pipeline_ready() -> bool:
-    import importlib.util
-
-    if importlib.util.find_spec("crowdmocap.simulation") is None:
-        return False
-    import crowdmocap.labeling
-    import crowdmocap.simulation
-
-    return hasattr(crowdmocap.simulation, "simulate_trial") and hasattr(
-        crowdmocap.labeling, "label_capture"
-    )
-
-
-@pytest.mark.skipif(not _pipeline_ready(), reason="simulator or labeling not ready")
 def test_overall_end_to_end_on_small_simulated_trials() -> None:
     from crowdmocap.evaluation.overall import run_overall_evaluation, simulate_good_and_bad
 

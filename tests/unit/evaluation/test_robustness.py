@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -20,14 +19,6 @@ from crowdmocap.evaluation.robustness import (
     synthetic_markers,
 )
 from crowdmocap.geometry.lane import Lane
-
-
-def _reconstruction_available() -> bool:
-    if importlib.util.find_spec("crowdmocap.reconstruction") is None:
-        return False
-    import crowdmocap.reconstruction as rec
-
-    return hasattr(rec, "estimate_trajectories_with_report")
 
 
 def mean_marker_estimate(marker_set: MarkerSet, lane: Lane, method: str) -> Trajectories:
@@ -143,7 +134,6 @@ def test_figure_is_written(tiny_table: RobustnessTable, tmp_path: Path) -> None:
     assert len(figure.axes[0].lines) == 2 * 2  # methods x tau
 
 
-@pytest.mark.skipif(not _reconstruction_available(), reason="crowdmocap.reconstruction not ready")
 def test_real_estimation_on_a_tiny_grid() -> None:
     options = RobustnessOptions(
         loss_shares=(0.05, 0.8),

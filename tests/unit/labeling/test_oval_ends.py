@@ -87,3 +87,44 @@ def test_lone_inner_shoulder_at_an_oval_end_is_kept_and_named():
     assert result.marker[f] == 1  # L
     walker0 = result.participant[c.fragment_point == 0]  # its H marker
     assert result.participant[f] == np.bincount(walker0[walker0 >= 0]).argmax()
+
+
+def _crowd(d_of: object, n_people: int, lane: OvalLane) -> tuple[Capture, SampleTable]:
+    rng = np.random.default_rng(5)
+    rate = 120.0
+    t = np.arange(round(12 * rate)) / rate
+    s = 0.9 * t[:, None] + lane.length * np.arange(n_people)[None, :] / n_people
+    d = d_of(s, np.arange(n_people)[None, :])  # type: ignore[operator]
+    pos = bodies(s, d, lane, 1.0, np.full(n_people, 1.4))
+    pos += rng.normal(0, 0.002, pos.shape)
+    dense = pos.reshape(t.size, n_people * 4, 3)
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], rate, units="m")
+    return cap, SampleTable.build(cap, lane)
+
+
+def test_lateral_profile_follows_the_common_path():
+    """Eight walkers on one path that bulges 0.15 m outwards at one end of the oval.
+
+    The profile (mean body centre across the lane by place) recovers the bulge; with
+    walkers spread 0.3 m to either side of the centre line (a wide lane, no common
+    path) it stays 0.
+    """
+    from crowdmocap.labeling.naming import _lateral_profile, _profile_bin
+
+    lane = OvalLane(straight_length=1.65, radius=1.69)
+    end = lane.length / 4
+
+    def bulge(s: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return 0.15 * np.exp(-0.5 * (np.mod(s - end + 7, lane.length) - 7) ** 2) + 0 * k
+
+    cap, table = _crowd(bulge, 8, lane)
+    who = np.repeat(np.arange(8), 4)[cap.fragment_point]
+    frags = [np.flatnonzero(who == p) for p in range(8)]
+    profile = _lateral_profile(cap, table, frags, LabelingOptions())
+    at = profile[_profile_bin(np.array([end, end + lane.length / 2]), lane.length, profile)]
+    assert abs(at[0] - 0.15) < 0.03  # the bulge
+    assert abs(at[1]) < 0.03  # the other end
+    # Walkers alternately 0.3 m inside and outside: no common path.
+    cap, table = _crowd(lambda s, k: 0.3 * (-1.0) ** k + 0 * s, 8, lane)
+    profile = _lateral_profile(cap, table, frags, LabelingOptions())
+    assert np.abs(profile).max() < 0.02

@@ -14,7 +14,6 @@ from matplotlib.image import imread
 import crowdmocap.plotting.report as report_module
 from conftest import BODY, build_reconstruction
 from crowdmocap.analysis.body_frame import (
-    labeled_marker_set,
     loss_statistics,
     walking_frame_skeletons,
 )
@@ -173,13 +172,6 @@ def test_skeleton_of_a_participant_never_complete_is_nan(rng):
     assert np.isfinite(offsets[[0, 2]]).all()
     with pytest.raises(InvalidDataError, match="direction"):
         walking_frame_skeletons(marker_set, result.lane, direction=0)
-
-
-def test_fast_marker_set_equals_the_checked_one(small_reconstruction):
-    checked = small_reconstruction.labeling.marker_set()
-    fast = labeled_marker_set(small_reconstruction.labeling)
-    np.testing.assert_array_equal(fast.positions, checked.positions)
-    assert fast.participants == checked.participants
 
 
 def test_loss_statistics_on_a_hand_built_pattern():

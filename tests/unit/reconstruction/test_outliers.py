@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from crowdmocap.data import MarkerSet
-from crowdmocap.reconstruction import EstimationOptions, estimate_trajectories
+from crowdmocap.reconstruction import (
+    EstimationOptions,
+    estimate_trajectories,
+    estimate_trajectories_with_report,
+)
 from crowdmocap.reconstruction.orientation import rotate_z
 from crowdmocap.reconstruction.outliers import check_runs, check_track
 
@@ -46,6 +50,10 @@ def test_right_shoulder_named_left_is_reread(ring):
     assert inside < 0.02
     assert worst < 0.02
     assert _errors(ring, pos, frames, OFF)[0] > 0.2  # the scene is a real trap
+    _, report = estimate_trajectories_with_report(_with(ring, pos), ring.lane)
+    assert report.marker_check is not None
+    assert report.marker_check["relabeled_samples"] == 120
+    assert report.marker_check["dropped_samples"] == 0
 
 
 def test_n_and_r_swapped_is_reread(ring):
@@ -85,13 +93,21 @@ def test_neighbour_seen_with_own_markers_is_dropped(ring):
 def test_clean_trial_is_left_alone():
     """Right labels (80 % Markov loss, gait): nothing is re-read or dropped."""
     trial = make_ring_trial(np.random.default_rng(11), n_people=4, seconds=30, a=0.8, tau=2.0)
-    with_check = estimate_trajectories(trial.markers, trial.lane)
-    without = estimate_trajectories(trial.markers, trial.lane, options=OFF)
+    with_check, report = estimate_trajectories_with_report(trial.markers, trial.lane)
+    without, report_off = estimate_trajectories_with_report(trial.markers, trial.lane, options=OFF)
     np.testing.assert_array_equal(with_check.positions, without.positions)
     np.testing.assert_array_equal(with_check.source, without.source)
+    assert report.marker_check == {
+        "relabeled_samples": 0,
+        "dropped_samples": 0,
+        "far_from_track_samples": 0,
+        "lone_island_frames": 0,
+    }
+    assert report_off.marker_check is None
+    assert report.to_dict()["marker_check"] == report.marker_check
 
 
-def _body(n=200):
+def _body(n=1000):
     """A body walking along x at 1 m/s (100 Hz), orientation 0, exact skeleton."""
     offsets = np.array(
         [[0.0, 0.0, 0.2], [0.0, 0.2, -0.05], [0.0, -0.2, -0.05], [0.03, -0.13, -0.1]]
@@ -116,7 +132,7 @@ def test_check_runs_rereads_a_swapped_run_exactly():
     check = _check(positions, alpha, offsets)
     assert check.relabeled == 60
     assert check.dropped == 0
-    np.testing.assert_allclose(check.centres, np.broadcast_to(centre[:, None], (200, 4, 3)))
+    np.testing.assert_allclose(check.centres, np.broadcast_to(centre[:, None], (1000, 4, 3)))
 
 
 def test_check_runs_drops_a_foreign_run():
@@ -126,7 +142,7 @@ def test_check_runs_drops_a_foreign_run():
     assert check.dropped == 20
     assert check.relabeled == 0
     assert not check.visible[120:140, L].any()
-    assert check.visible.sum() == 4 * 200 - 20
+    assert check.visible.sum() == 4 * 1000 - 20
 
 
 def test_check_runs_keeps_right_labels():
@@ -138,11 +154,42 @@ def test_check_runs_keeps_right_labels():
 
 def test_check_track_flags_exactly_the_lone_foreign_samples():
     centre, _, _, _ = _body()
-    centres = np.full((200, 1, 4, 3), np.nan)
+    centres = np.full((1000, 1, 4, 3), np.nan)
     centres[:, 0, H] = centre
-    visible = np.zeros((200, 1, 4), dtype=bool)
+    visible = np.zeros((1000, 1, 4), dtype=bool)
     visible[:, 0, H] = True
     centres[100:106, 0, H] += [0.6, 0.0, 0.0]
     far = check_track(centres, visible, centres[:, :, H], half=25, tolerance=0.1)
     assert np.array_equal(np.flatnonzero(far[:, 0, H]), np.arange(100, 106))
     assert far.sum() == 6
+
+
+@pytest.mark.parametrize(
+    "foreign",
+    ["across", "neighbour"],
+)
+def test_lone_island_inside_a_long_gap_is_dropped(ring, foreign):
+    """Unseen for 4 s but for 4 frames of a foreign marker (a passer-by 25 cm to the
+    side, or the neighbour's head): the bridge across the gap, not the island, holds.
+    """
+    pos = ring.full.positions.copy()
+    gap, island = slice(300, 700), slice(500, 504)
+    pos[gap, 0] = np.nan
+    if foreign == "across":
+        t = ring.lane.tangent(ring.lane.to_lane(ring.truth[island, 0, :2])[0])
+        normal = np.stack((-t[:, 1], t[:, 0]), axis=-1)
+        pos[island, 0, H] = ring.full.positions[island, 0, H]
+        pos[island, 0, H, :2] += 0.25 * normal
+    else:
+        pos[island, 0, H] = ring.full.positions[island, 1, H]
+    traj = estimate_trajectories(_with(ring, pos), ring.lane)
+    error = horizontal_error(ring.truth, traj.positions)
+    assert error[island, 0].max() < 0.1
+    assert error[gap, 0].max() < 0.1
+    assert (traj.source[island, 0] != 0).all()  # bridged, not "markers"
+    assert (
+        horizontal_error(
+            ring.truth, estimate_trajectories(_with(ring, pos), ring.lane, options=OFF).positions
+        )[island, 0].min()
+        > 0.2
+    )

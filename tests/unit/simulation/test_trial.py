@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 from pathlib import Path
 
@@ -14,8 +13,6 @@ from crowdmocap.data import STATUS_GHOST, STATUS_LABELED, Capture
 from crowdmocap.errors import ConfigError, OutputExistsError
 from crowdmocap.simulation import SceneOptions, SimulatedTrial, simulate_trial, write_trial
 from crowdmocap.simulation.cli_args import add_simulate_arguments, run_simulate
-
-HAS_IO = importlib.util.find_spec("crowdmocap.io") is not None
 
 
 def _trial(seed: int = 7, **options: object) -> SimulatedTrial:
@@ -179,7 +176,6 @@ def test_options_are_validated():
         SceneOptions(loss_model="random")
 
 
-@pytest.mark.skipif(not HAS_IO, reason="crowdmocap.io (write_c3d) is not available yet")
 def test_write_trial_and_read_it_back(trial: SimulatedTrial, tmp_path: Path):
     from crowdmocap.io import read_capture
 
@@ -198,7 +194,6 @@ def test_write_trial_and_read_it_back(trial: SimulatedTrial, tmp_path: Path):
     assert scene["seed"] == 7
 
 
-@pytest.mark.skipif(not HAS_IO, reason="crowdmocap.io (write_c3d) is not available yet")
 def test_run_simulate_refuses_an_existing_output(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ):
