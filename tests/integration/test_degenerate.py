@@ -158,12 +158,6 @@ def test_more_participants_than_present_give_a_warning() -> None:
     assert any("12" in w for w in result.warnings), result.warnings
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="labeling/pipeline.py label_capture with n_participants=12 on a 3 s, "
-    "10-person trial keeps the 12 longest linked chains: it splits one person in two and "
-    "takes a ghost as a participant instead of leaving 2 participants absent",
-)
 def test_more_participants_than_present_on_a_short_trial() -> None:
     trial = _trial(10, 3.0, 60.0, 3)
     result = run_reconstruction(trial.capture, config=replace(Config(), participants=12))
@@ -216,12 +210,6 @@ def test_a_crowd_standing_still_is_levelled_and_grouped() -> None:
         assert np.unique(person[lab.participant == p]).size == 1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="labeling/naming.py _direction takes the sign of the walking direction from "
-    "noise for people standing still, so L and R are swapped for some of them; R is the "
-    "shoulder next to N, which does not need motion",
-)
 def test_a_crowd_standing_still_gets_left_and_right_right() -> None:
     result = run_reconstruction(_standing_crowd(5))
     lab = result.labeling
@@ -267,25 +255,12 @@ def test_a_ten_second_gap_for_everyone_gives_positions_without_markers() -> None
     assert (traj.n_markers[gap] == 0).all()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="labeling/pipeline.py estimate_participant_count takes the most frequent "
-    "number of people alive per frame, counting the 10 s without any sample: it finds 0, "
-    "keeps 1 participant and calls most fragments ghosts, with no warning",
-)
 def test_a_ten_second_gap_keeps_the_participant_count() -> None:
     _, capture, _ = _gap_trial()
     result = run_reconstruction(capture)
     assert len(result.trajectories.participants) == 3
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="labeling: after a 10 s gap for everyone the fragments are not linked to the "
-    "participants of before the gap and are declared ghosts (single file keeps the order "
-    "along the lane, so they could be), and nothing warns; positions are then "
-    "extrapolated over 12 s",
-)
 def test_a_ten_second_gap_keeps_the_samples_after_it() -> None:
     _, capture, gap = _gap_trial()
     result = run_reconstruction(capture, config=replace(Config(), participants=3))

@@ -23,7 +23,13 @@ from crowdmocap.labeling._tables import FloatArray, IntArray, circular_differenc
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, alive_table, order_crossings
 
-__all__ = ["LinkCandidates", "Linking", "estimate_participant_count", "link_groups"]
+__all__ = [
+    "LinkCandidates",
+    "Linking",
+    "estimate_participant_count",
+    "link_across_common_gaps",
+    "link_groups",
+]
 
 
 @dataclass(frozen=True)
@@ -326,15 +332,155 @@ def estimate_participant_count(
     around = (wrapped[:, 0] + period - last) < merge_distance_m
     distinct = alive - close.sum(axis=1) - (around & (alive > 1))
     distinct = np.maximum(distinct, np.minimum(alive, 1))
-    values, counts = np.unique(distinct, return_counts=True)
+    # Frames where nobody is seen (a common gap, the ends of the trial) say nothing.
+    counted = distinct[distinct > 0]
+    if counted.size == 0:
+        return 0, {"method": "no track found"}
+    values, counts = np.unique(counted, return_counts=True)
     estimate = int(values[np.argmax(counts)])
     share = {int(v): round(float(c) / n_frames, 4) for v, c in zip(values, counts, strict=True)}
     info: dict[str, object] = {
         "method": (
-            "most frequent number of distinct linked tracks alive at one frame "
+            "most frequent number of distinct linked tracks alive at one frame, over the "
+            "frames where someone is seen "
             f"(tracks closer than {merge_distance_m} m along the lane count once)"
         ),
         "share_of_frames_by_count": share,
+        "frames_without_anyone": int(n_frames - counted.size),
         "max_alive": int(distinct.max()),
     }
     return estimate, info
+
+
+def _chain_spans(tracks: GroupTracks, linking: Linking) -> tuple[IntArray, IntArray]:
+    """First and last (exclusive) frame of every chain."""
+    n = linking.n_chains
+    first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+    last = np.full(n, -1, dtype=np.int64)
+    member = np.flatnonzero(linking.chain >= 0)
+    np.minimum.at(first, linking.chain[member], tracks.start[member])
+    np.maximum.at(last, linking.chain[member], tracks.stop[member])
+    return first, last
+
+
+def link_across_common_gaps(
+    tracks: GroupTracks,
+    keep: IntArray,
+    linking: Linking,
+    frame_rate: float,
+    *,
+    min_gap_s: float = 1.0,
+    window_s: float = 1.5,
+    multi: NDArray[np.bool_] | None = None,
+) -> tuple[Linking, list[tuple[int, int, float, float]]]:
+    """Link the chains on both sides of a gap where nobody is seen.
+
+    When no tracked group is seen for ``min_gap_s`` or more, the chains that end
+    within ``window_s`` before the gap and those that start within ``window_s`` after
+    it are matched one to one. Walkers in single file keep their order along the lane:
+    the k-th chain after the gap (in order along the lane) continues the k-th before
+    it, up to a rotation, chosen where the positions predicted with each chain's own
+    speed fit best. With unequal numbers on both sides, the pairs come from a min-cost
+    assignment instead.
+
+    Parameters
+    ----------
+    tracks
+        Group centre tracks.
+    keep
+        The tracks linked.
+    linking
+        Chains found by :func:`link_groups`.
+    frame_rate
+        Frames per second.
+    min_gap_s, window_s
+        Shortest common gap handled; how close to it a chain must end (start).
+    multi
+        ``(n_groups,)`` True for groups showing several markers at once; chains
+        without any (lone markers: ghosts) are left out.
+
+    Returns
+    -------
+    linking, bridged
+        Updated chains and ``(group before, group after, gap in s, mismatch in m)``
+        of each link made (the last group before the gap, the first after it).
+    """
+    if keep.size == 0 or linking.n_chains < 2:
+        return linking, []
+    period = tracks.period
+    n_frames = int(tracks.stop[keep].max())
+    cover = np.zeros(n_frames + 1, dtype=np.int64)
+    np.add.at(cover, tracks.start[keep], 1)
+    np.add.at(cover, tracks.stop[keep], -1)
+    seen = np.cumsum(cover)[:n_frames] > 0
+    frames = np.flatnonzero(seen)
+    if frames.size < 2:
+        return linking, []
+    jumps = np.flatnonzero(np.diff(frames) - 1 >= round(min_gap_s * frame_rate))
+    if jumps.size == 0:
+        return linking, []
+    first, last = _chain_spans(tracks, linking)
+    eligible = np.ones(linking.n_chains, dtype=bool)
+    if multi is not None:
+        eligible[:] = False
+        member = np.flatnonzero((linking.chain >= 0) & multi)
+        eligible[linking.chain[member]] = True
+    window = round(window_s * frame_rate)
+    chain = linking.chain.copy()
+    bridged: list[tuple[int, int, float, float]] = []
+    for j in jumps.tolist():
+        a, b = int(frames[j]) + 1, int(frames[j + 1])  # gap frames a..b-1
+        ends = np.flatnonzero(eligible & (last <= a) & (last >= a - window))
+        starts = np.flatnonzero(eligible & (first >= b) & (first <= b + window))
+        if ends.size == 0 or starts.size == 0:
+            continue
+        s_end = np.empty(ends.size)
+        v_end = np.empty(ends.size)
+        end_group: list[int] = []
+        start_group: list[int] = []
+        for i, c in enumerate(ends.tolist()):
+            gs = np.flatnonzero(chain == c)
+            g = int(gs[np.argmax(tracks.stop[gs])])
+            end_group.append(g)
+            s_end[i] = float(tracks.s_at(np.array([g]), np.array([tracks.stop[g] - 1]))[0])
+            v = tracks.end_velocity(np.array([g]), frame_rate, at_end=True)
+            v_end[i] = float(v[0]) if np.isfinite(v[0]) else np.nan
+        s_start = np.empty(starts.size)
+        for i, c in enumerate(starts.tolist()):
+            gs = np.flatnonzero(chain == c)
+            g = int(gs[np.argmin(tracks.start[gs])])
+            start_group.append(g)
+            s_start[i] = float(tracks.s_at(np.array([g]), np.array([tracks.start[g]]))[0])
+        speed = float(np.nanmedian(v_end)) if np.isfinite(v_end).any() else 0.0
+        v_end = np.where(np.isfinite(v_end), v_end, speed)
+        t_gap = (first[starts][None, :] - last[ends][:, None] + 1) / frame_rate
+        predicted = s_end[:, None] + v_end[:, None] * t_gap
+        cost = np.abs(circular_difference(predicted, s_start[None, :], period))
+        if ends.size == starts.size:
+            k = ends.size
+            oe = np.argsort(np.mod(s_end, period), kind="stable")
+            os_ = np.argsort(np.mod(s_start, period), kind="stable")
+            totals = [float(cost[oe, os_[np.roll(np.arange(k), -r)]].sum()) for r in range(k)]
+            r = int(np.argmin(totals))
+            rows, cols = oe, os_[np.roll(np.arange(k), -r)]
+        else:
+            rows, cols = linear_sum_assignment(cost)
+        for i, jj in zip(rows.tolist(), cols.tolist(), strict=True):
+            ce, cs = int(ends[i]), int(starts[jj])
+            ge, gs = end_group[i], start_group[jj]
+            chain[chain == cs] = ce
+            bridged.append((ge, gs, float((b - a) / frame_rate), float(cost[i, jj])))
+            # Merged chains: their spans change for later gaps.
+            first[ce] = min(first[ce], first[cs])
+            last[ce] = max(last[ce], last[cs])
+            eligible[cs] = False
+    if not bridged:
+        return linking, []
+    used = np.unique(chain[chain >= 0])
+    remap = np.full(linking.n_chains + 1, -1, dtype=np.int64)
+    remap[used] = np.arange(used.size)
+    chain = np.where(chain >= 0, remap[np.maximum(chain, 0)], -1)
+    merged = Linking(
+        chain, int(used.size), linking.links, linking.candidates, linking.no_link_cost
+    )
+    return merged, bridged

@@ -131,17 +131,82 @@ def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) 
     return out
 
 
-def _direction(ptracks: ParticipantTracks, frame_rate: float) -> FloatArray:
-    """+1 for participants whose centre moves to increasing s (most of the time)."""
+def _body_direction(capture: Capture, table: SampleTable, frags: IntArray, period: float) -> float:
+    """Walking direction of one still participant from the shape of the body.
+
+    On frames showing four markers, the highest is H; of the three shoulder markers L
+    is the lone one, R and N sit side by side: the mean of their offsets across the
+    lane lies on L's side of the median. L is on the left of the walking direction
+    (``lat = -sign * (d - centre)`` positive), so the sign is minus that side.
+    """
+    if frags.size == 0:
+        return 1.0
+    lengths = capture.fragment_length[frags]
+    local = np.repeat(np.arange(frags.size), lengths)
+    rows = (
+        capture.fragment_offset[frags][local]
+        + np.arange(local.size)
+        - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    )
+    frame = table.frame[rows]
+    order = np.lexsort((-table.z[rows], frame))  # by frame, highest first
+    rows, frame = rows[order], frame[order]
+    first, count = np.unique(frame, return_index=True, return_counts=True)[1:]
+    full = np.flatnonzero(count == 4)
+    if full.size == 0:
+        return 1.0
+    block = first[full][:, None] + np.arange(1, 4)[None, :]  # the three below H
+    d = table.d[rows[block]]
+    side = np.sign(d.mean(axis=1) - np.median(d, axis=1))
+    vote = float(np.sum(side))
+    return -1.0 if vote > 0 else 1.0
+
+
+def _direction(
+    ptracks: ParticipantTracks,
+    frame_rate: float,
+    *,
+    capture: Capture | None = None,
+    table: SampleTable | None = None,
+    frags_of: list[IntArray] | None = None,
+    min_travel_m: float = 0.3,
+) -> FloatArray:
+    """+1 for participants whose centre moves to increasing s (most of the time).
+
+    A participant who travels less than ``min_travel_m`` along the lane over the trial
+    (standing still: the sign of its steps is noise) takes the crowd's direction (the
+    majority of those who move); when nobody moves, the direction comes from its body
+    (see :func:`_body_direction`).
+    """
     s = ptracks.s
+    n_p = s.shape[1]
     step = max(1, round(0.5 * frame_rate))
     if s.shape[0] <= step:
-        return np.ones(s.shape[1])
+        return np.ones(n_p)
     ds = s[step:] - s[:-step]
     finite = np.isfinite(ds)
     forward = (finite & (ds > 0)).sum(axis=0)
     backward = (finite & (ds < 0)).sum(axis=0)
-    return np.where(forward >= backward, 1.0, -1.0)
+    out = np.where(forward >= backward, 1.0, -1.0)
+    # Net travel along the lane over the trial, on measured frames.
+    travel = np.zeros(n_p)
+    for p in range(n_p):
+        seen = np.flatnonzero(ptracks.measured[:, p] & np.isfinite(s[:, p]))
+        if seen.size >= 2:
+            travel[p] = abs(float(s[seen[-1], p] - s[seen[0], p]))
+    still = travel < min_travel_m
+    if not still.any():
+        return out
+    movers = ~still
+    if movers.any():
+        crowd = float(np.median(out[movers]))
+        out[still] = 1.0 if crowd >= 0 else -1.0
+        return out
+    if capture is None or table is None or frags_of is None:
+        return out
+    for p in np.flatnonzero(still).tolist():
+        out[p] = _body_direction(capture, table, frags_of[p], ptracks.period)
+    return out
 
 
 def name_markers(
@@ -180,7 +245,16 @@ def name_markers(
     n_frag = capture.n_fragments
     n_p = ptracks.n_participants
     n_frames = capture.n_frames
-    direction = _direction(ptracks, capture.frame_rate)
+    assigned_all = np.flatnonzero(participant >= 0)
+    by_p_all = assigned_all[np.argsort(participant[assigned_all], kind="stable")]
+    bounds_all = np.searchsorted(participant[by_p_all], np.arange(n_p + 1))
+    direction = _direction(
+        ptracks,
+        capture.frame_rate,
+        capture=capture,
+        table=table,
+        frags_of=[by_p_all[bounds_all[p] : bounds_all[p + 1]] for p in range(n_p)],
+    )
     marker = np.full(n_frag, -1, dtype=np.int64)
     cost_out = np.full(n_frag, np.inf)
     conflict = np.zeros(n_frag, dtype=bool)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from crowdmocap.data import (
@@ -29,11 +31,15 @@ from crowdmocap.labeling.ghosts import (
     still_in_moving_crowd,
 )
 from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
-from crowdmocap.labeling.linking import estimate_participant_count, link_groups
+from crowdmocap.labeling.linking import (
+    estimate_participant_count,
+    link_across_common_gaps,
+    link_groups,
+)
 from crowdmocap.labeling.naming import name_markers, split_jumps
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.overrides import Overrides
-from crowdmocap.labeling.tracks import build_flow_field, build_group_tracks
+from crowdmocap.labeling.tracks import GroupTracks, build_flow_field, build_group_tracks
 
 __all__ = ["label_capture", "participant_ids"]
 
@@ -46,6 +52,28 @@ def participant_ids(n: int) -> tuple[str, ...]:
 
 def _longest(fragments: IntArray, lengths: IntArray) -> int:
     return int(fragments[np.argmax(lengths[fragments])]) if fragments.size else -1
+
+
+def _chain_has_body(
+    chain: IntArray, keep: IntArray, is_multi: np.ndarray, n_chains: int
+) -> np.ndarray:
+    """True for chains with a group showing several markers at once (a body)."""
+    body = np.zeros(max(n_chains, 1), dtype=bool)
+    member = keep[(chain[keep] >= 0) & is_multi[keep]]
+    body[chain[member]] = True
+    return body[:n_chains]
+
+
+def _chain_life(
+    tracks: GroupTracks, chain: IntArray, keep: IntArray, n_chains: int
+) -> tuple[IntArray, IntArray]:
+    """First and last (exclusive) frame of every chain."""
+    first = np.full(n_chains, np.iinfo(np.int64).max, dtype=np.int64)
+    last = np.full(n_chains, -1, dtype=np.int64)
+    member = keep[chain[keep] >= 0]
+    np.minimum.at(first, chain[member], tracks.start[member])
+    np.maximum.at(last, chain[member], tracks.stop[member])
+    return first, last
 
 
 def label_capture(
@@ -171,6 +199,8 @@ def label_capture(
         options,
         forbidden=track_pairs(forbid),
     )
+    # Nobody seen for a while: the chains on both sides are linked in single-file order.
+    linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
     count_info: dict[str, object]
     if n_participants is None:
         every_chain = [np.flatnonzero(linking.chain == c) for c in range(linking.n_chains)]
@@ -196,12 +226,33 @@ def label_capture(
             gate_scale=scale,
             forbidden=track_pairs(forbid),
         )
+        linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
     chain = linking.chain
-    # The participants: the chains holding the most samples.
+    # The participants: the chains holding the most samples, each one a walker (not a
+    # ghost-like chain) that coexists in time with every participant already taken
+    # (otherwise it may be the continuation of one: it is left over, absorbed below).
     chain_samples = np.bincount(
         chain[keep], weights=tracks.n_samples[keep], minlength=max(linking.n_chains, 1)
     )
-    chosen = np.argsort(-chain_samples, kind="stable")[: min(target, linking.n_chains)]
+    ranked = np.argsort(-chain_samples, kind="stable")[: linking.n_chains]
+    body = _chain_has_body(chain, keep, is_multi, linking.n_chains)
+    c_first, c_last = _chain_life(tracks, chain, keep, linking.n_chains)
+    chosen_list: list[int] = []
+    for c in ranked.tolist():
+        if len(chosen_list) >= target:
+            break
+        if not body[c]:
+            continue
+        if chosen_list:
+            others = np.array(chosen_list)
+            common = np.minimum(c_last[others], c_last[c]) - np.maximum(
+                c_first[others], c_first[c]
+            )
+            shorter = np.minimum(c_last[others] - c_first[others], c_last[c] - c_first[c])
+            if np.any(common < 0.5 * shorter):
+                continue
+        chosen_list.append(int(c))
+    chosen = np.array(chosen_list, dtype=np.int64)
     members = [np.flatnonzero(chain == c) for c in chosen.tolist()]
     rest = np.setdiff1d(np.arange(linking.n_chains), chosen)
     rest = rest[np.argsort(-chain_samples[rest], kind="stable")]
@@ -382,6 +433,31 @@ def label_capture(
                 None,
                 None,
                 "long-lived static lone marker in a moving crowd: a reflection",
+            )
+        )
+    if bridged:
+        longest_gap = max(b[2] for b in bridged)
+        warnings.warn(
+            f"Nobody is seen for {longest_gap:.1f} s: {len(bridged)} track(s) on both sides "
+            "of the gap were linked by their order along the lane (single file); review "
+            "the 'link' decisions of summary.json, or force/forbid links with --overrides.",
+            UserWarning,
+            stacklevel=2,
+        )
+    for g_before, g_after, gap_s, mismatch in bridged:
+        fa = _longest(frag_of_group[g_before], lengths)
+        fb = _longest(frag_of_group[g_after], lengths)
+        p = participant[fa] if fa >= 0 else -1
+        decisions.append(
+            Decision(
+                "link",
+                (fa, fb),
+                float(mismatch),
+                None,
+                pname.get(int(p)),
+                f"tracks linked across a {gap_s:.1f} s gap where nobody is seen, by their "
+                "order along the lane (cost: distance from the position predicted at the "
+                "walker's speed, metres)",
             )
         )
     if n_participants is None:
