@@ -131,7 +131,7 @@ def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) 
     return out
 
 
-def _body_direction(capture: Capture, table: SampleTable, frags: IntArray, period: float) -> float:
+def _body_direction(capture: Capture, table: SampleTable, frags: IntArray) -> float:
     """Walking direction of one still participant from the shape of the body.
 
     On frames showing four markers, the highest is H; of the three shoulder markers L
@@ -205,7 +205,7 @@ def _direction(
     if capture is None or table is None or frags_of is None:
         return out
     for p in np.flatnonzero(still).tolist():
-        out[p] = _body_direction(capture, table, frags_of[p], ptracks.period)
+        out[p] = _body_direction(capture, table, frags_of[p])
     return out
 
 
