@@ -34,7 +34,7 @@ bench: $(STAMP_TEST)
 	$(BIN)/pytest tests/benchmarks -q -p no:cacheprovider --benchmark-json=docs/benchmarks.json
 
 fuzz: $(STAMP_TEST)
-	CROWDMOCAP_FUZZ_EXAMPLES=20000 $(BIN)/pytest -q tests/unit/io/test_fuzz_c3d.py
+	CROWDMOCAP_FUZZ_EXAMPLES=20000 CROWDMOCAP_FUZZ_SAVE=1 $(BIN)/pytest -q tests/unit/io/test_fuzz_c3d.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache .mypy_cache .ruff_cache

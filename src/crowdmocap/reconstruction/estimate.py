@@ -56,6 +56,7 @@ from crowdmocap.reconstruction.lane_fill import (
     gap_frames,
     unwrap_along_lane,
 )
+from crowdmocap.reconstruction.lone_runs import reread_lone_runs
 from crowdmocap.reconstruction.marker_centres import combine_centres, subset_weights
 from crowdmocap.reconstruction.options import EstimationOptions
 from crowdmocap.reconstruction.orientation import (
@@ -88,6 +89,11 @@ MIN_END_S = 0.3
 MAX_JUMP = 0.03
 #: Default method: passes of the track check (drop, combine again, check again).
 TRACK_PASSES = 2
+#: Lone runs (one marker seen) are compared with the across-lane level of the
+#: centre over this many seconds each side (:mod:`.lone_runs`) ...
+LONE_WINDOW_S = 3.0
+#: ... and re-read as another marker when further than this (m) from it.
+LONE_TOLERANCE = 0.2
 #: Default method: bridging uncertainty (m per second of gap) allowed to a lone island
 #: along the lane, and the factor on ``track_tolerance`` allowed across it (a lone
 #: right marker, with its gait sway, lies up to 0.14 m across a long gap's bridge).
@@ -369,6 +375,14 @@ def _estimate_default(
             centre[:, cols] = combine_centres(
                 centres[:, cols], visible[:, cols], horizontal, vertical
             )
+        centres, n_lone = reread_lone_runs(
+            positions, centres, visible, centre, alpha, skeleton.offsets, lane,
+            half=round(LONE_WINDOW_S * fr), min_reference=max(1, round(0.25 * fr)),
+            tolerance=LONE_TOLERANCE,
+        )  # fmt: skip
+        checks["lone_relabeled_samples"] = n_lone
+        if n_lone:
+            centre = combine_centres(centres, visible, horizontal, vertical)
     has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
     centre = _smooth(centre, visible.sum(axis=2), round(options.smooth_s * fr / 2))
     s, d, z = _lane_series(lane, centre, has, fr)

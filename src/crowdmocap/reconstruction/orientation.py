@@ -132,3 +132,82 @@ def estimate_orientation(
         moving = ok & (speed > stop_speed)
         alpha[moving, p] = np.arctan2(slope[moving, 1], slope[moving, 0])
     return alpha
+
+
+def _window_means(
+    weight: FloatArray, values: tuple[FloatArray, ...], half: int
+) -> tuple[FloatArray, tuple[FloatArray, ...]]:
+    """Total weight and weighted sums over frames ``t - half .. t + half`` (axis 0)."""
+    n = weight.shape[0]
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+
+    def windowed(series: FloatArray) -> FloatArray:
+        cum = np.concatenate((np.zeros((1, *series.shape[1:])), np.cumsum(series, axis=0)))
+        return np.asarray(cum[hi] - cum[lo])
+
+    return windowed(weight), tuple(windowed(weight * v) for v in values)
+
+
+def shoulder_corrected(
+    alpha: FloatArray,
+    positions: FloatArray,
+    markers: tuple[str, ...],
+    *,
+    frame_rate: float,
+    windows_s: tuple[float, ...] = (1.0, 4.0),
+    min_frames_s: float = 0.2,
+    max_turn: float = np.radians(30.0),
+) -> FloatArray:
+    """Turn the lane orientation by the heading measured from the shoulder markers.
+
+    Where both shoulders ``L`` and ``R`` are seen, the walking direction is the
+    perpendicular of ``L - R``; its difference to ``alpha`` (the lane direction),
+    averaged over a window (to leave out the shoulder yaw of the gait), turns ``alpha``
+    in every frame of the window, also where a shoulder is missing. This corrects a
+    lane that does not follow the walked path exactly (an oval found with slightly
+    wrong straights, or people walking off the centre line).
+
+    Parameters
+    ----------
+    alpha
+        ``(n_frames, n_participants)`` lane orientation in radians.
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    markers
+        Marker names; without both ``"L"`` and ``"R"`` ``alpha`` is returned unchanged.
+    frame_rate
+        Frames per second.
+    windows_s
+        Half-windows tried in turn (seconds): the first holding ``min_frames_s`` of
+        shoulder measurements gives the correction; none, no correction.
+    min_frames_s
+        Shoulder measurements (seconds) a window needs.
+    max_turn
+        Larger mean differences (radians) are not trusted (a wrongly labeled
+        shoulder) and give no correction.
+
+    Returns
+    -------
+    ``(n_frames, n_participants)`` radians.
+    """
+    if "L" not in markers or "R" not in markers:
+        return alpha
+    left = positions[:, :, markers.index("L"), :2]
+    right = positions[:, :, markers.index("R"), :2]
+    across = left - right
+    seen = np.isfinite(across).all(axis=-1) & np.isfinite(alpha)
+    measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 degrees
+    diff = np.where(seen, measured - np.where(np.isfinite(alpha), alpha, 0.0), 0.0)
+    weight = seen.astype(np.float64)
+    turn = np.zeros(alpha.shape)
+    done = np.zeros(alpha.shape, dtype=bool)
+    for window in windows_s:
+        count, (cos_sum, sin_sum) = _window_means(
+            weight, (np.cos(diff), np.sin(diff)), max(1, round(window * frame_rate))
+        )
+        ok = ~done & (count >= min_frames_s * frame_rate)
+        mean = np.arctan2(sin_sum, cos_sum)
+        turn = np.where(ok & (np.abs(mean) <= max_turn), mean, turn)
+        done |= ok
+    return np.asarray(alpha + turn)

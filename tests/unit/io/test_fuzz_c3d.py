@@ -1,11 +1,15 @@
 """Fuzz the C3D header and parameter parsing with mutated files (bounded).
 
 ``CROWDMOCAP_FUZZ_EXAMPLES`` sets the number of examples (default 200); ``make fuzz``
-runs many more. Every mutated file must read or raise InvalidFileError.
+runs many more and sets ``CROWDMOCAP_FUZZ_SAVE=1``, which saves every input that breaks
+the rule into ``fuzz_regressions/`` beside this file (named by its sha256), where
+:func:`test_regressions_read_or_fail_cleanly` replays it in every ``make test``. Every
+mutated file must read or raise InvalidFileError.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import warnings
 from pathlib import Path
@@ -22,6 +26,8 @@ from crowdmocap.io import read_capture, write_c3d
 from crowdmocap.io.c3d_reader import read_c3d_layout
 
 EXAMPLES = int(os.environ.get("CROWDMOCAP_FUZZ_EXAMPLES", "200"))
+SAVE = os.environ.get("CROWDMOCAP_FUZZ_SAVE") == "1"
+REGRESSIONS = Path(__file__).resolve().parent / "fuzz_regressions"
 REPO = Path(__file__).resolve().parents[3]
 SHARED_C3D = REPO.parent / "shared" / "data" / "c3d"
 #: Small real files of different encodings (Intel float/int, DEC, MIPS, many labels).
@@ -78,6 +84,24 @@ def mutated(draw: st.DrawFn) -> bytes:
 def test_mutated_files_read_or_fail_cleanly(tmp_path: Path, data: bytes) -> None:
     path = tmp_path / "fuzz.c3d"
     path.write_bytes(data)
+    try:
+        _reads_or_fails_cleanly(path)
+    except BaseException:
+        if SAVE:  # make fuzz: keep the input as a regression file
+            REGRESSIONS.mkdir(exist_ok=True)
+            name = hashlib.sha256(data).hexdigest()[:16] + ".c3d"
+            (REGRESSIONS / name).write_bytes(data)
+        raise
+
+
+@pytest.mark.parametrize(
+    "path", sorted(REGRESSIONS.glob("*.c3d")) if REGRESSIONS.is_dir() else [], ids=str
+)
+def test_regressions_read_or_fail_cleanly(path: Path) -> None:
+    _reads_or_fails_cleanly(path)
+
+
+def _reads_or_fails_cleanly(path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:

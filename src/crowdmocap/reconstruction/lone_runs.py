@@ -1,0 +1,134 @@
+"""Re-read lone markers whose across-lane level disagrees with the participant's.
+
+Where a participant is seen through one marker only (the others occluded), the
+checks of :mod:`.outliers` have nothing to compare it with: no other marker is seen
+together, and the track around it is a gap. A wrongly named marker there (the left
+shoulder named ``N``, say) implies a centre 0.3 m across the lane and drags the gap
+filling with it. Across the lane people keep their level over seconds, so the level
+``d`` of the participant's centre where two or more markers are seen, a few seconds
+around such a *lone run*, tells which marker it is: the run is re-read as the marker
+whose implied level agrees with it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.geometry.lane import Lane
+from crowdmocap.reconstruction.orientation import rotate_z
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = ["reread_lone_runs"]
+
+
+def _lone_run_ids(lone_marker: IntArray) -> tuple[IntArray, IntArray, IntArray]:
+    """Run index per flat frame (-1 outside runs) and the runs' flat start and stop.
+
+    ``lone_marker`` is ``(n_part, n)``: the single seen marker, or -1.
+    """
+    flat = lone_marker.ravel()
+    n = lone_marker.shape[1]
+    inside = flat >= 0
+    start = inside.copy()
+    start[1:] &= (flat[1:] != flat[:-1]) | ~inside[:-1]
+    start[::n] = inside[::n]
+    run_id = np.where(inside, np.cumsum(start) - 1, -1)
+    first = np.flatnonzero(start)
+    counts = np.bincount(run_id[inside], minlength=first.size)
+    return run_id, first, first + counts
+
+
+def reread_lone_runs(
+    positions: FloatArray,
+    centres: FloatArray,
+    visible: BoolArray,
+    centre: FloatArray,
+    alpha: FloatArray,
+    offsets: FloatArray,
+    lane: Lane,
+    *,
+    half: int,
+    min_reference: int,
+    tolerance: float,
+) -> tuple[FloatArray, int]:
+    """Re-read lone runs as the marker that keeps the participant's across level.
+
+    Parameters
+    ----------
+    positions
+        ``(n, P, M, 3)`` measured markers, NaN where missing.
+    centres
+        ``(n, P, M, 3)`` centres the markers imply (as checked so far).
+    visible
+        ``(n, P, M)`` kept markers.
+    centre
+        ``(n, P, 3)`` combined centres.
+    alpha
+        ``(n, P)`` orientation.
+    offsets
+        ``(P, M, 3)`` skeleton offsets.
+    lane
+        The lane.
+    half
+        Frames each side of a run searched for the reference level.
+    min_reference
+        Frames with two or more markers the reference needs.
+    tolerance
+        A run is re-read when its level is further than ``tolerance`` (m) from the
+        reference and another marker's reading lies within ``tolerance / 2``.
+
+    Returns
+    -------
+    centres
+        A copy of ``centres`` with the re-read runs.
+    relabeled
+        Samples re-read.
+    """
+    n, n_part, n_mark = visible.shape
+    count = visible.sum(axis=2)
+    lone_marker = np.where(count == 1, np.argmax(visible, axis=2), -1).T  # (P, n)
+    run_id, first, stop = _lone_run_ids(lone_marker)
+    out = centres.copy()
+    if first.size == 0:
+        return out, 0
+    _, d_centre = lane.to_lane(centre[..., :2])
+    trusted = (count >= 2) & np.isfinite(d_centre)
+    weight = np.concatenate((np.zeros((1, n_part)), np.cumsum(trusted, axis=0)))
+    level = np.concatenate(
+        (np.zeros((1, n_part)), np.cumsum(np.where(trusted, d_centre, 0.0), axis=0))
+    )
+    part = first // n
+    lo = np.clip(first % n - half, 0, n)
+    hi = np.clip((stop - 1) % n + 1 + half, 0, n)
+    ref_count = weight[hi, part] - weight[lo, part]
+    ref = (level[hi, part] - level[lo, part]) / np.maximum(ref_count, 1.0)
+    # Every lone frame read as each marker.
+    rows = np.flatnonzero(run_id >= 0)
+    p, t = rows // n, rows % n
+    m = lone_marker.ravel()[rows]
+    measured = positions[t, p, m]  # (k, 3)
+    implied = measured[:, None, :] - rotate_z(alpha[t, p][:, None], offsets[p])  # (k, M, 3)
+    _, d_read = lane.to_lane(implied[..., :2])
+    ids = run_id[rows]
+    n_runs = first.size
+    frames = np.bincount(ids, minlength=n_runs).astype(np.float64)
+    mean = np.stack(
+        [np.bincount(ids, weights=d_read[:, k], minlength=n_runs) for k in range(n_mark)], axis=1
+    ) / np.maximum(frames, 1.0)[:, None]
+    dev = np.abs(mean - ref[:, None])
+    own = lone_marker.ravel()[first]
+    best = np.argmin(dev, axis=1)
+    runs = np.arange(n_runs)
+    change = (
+        (ref_count >= min_reference)
+        & (dev[runs, own] > tolerance)
+        & (dev[runs, best] <= 0.5 * tolerance)
+        & (best != own)
+    )
+    pick = change[ids]
+    out[t[pick], p[pick], m[pick]] = implied[pick, best[ids[pick]]]
+    return out, int(pick.sum())
