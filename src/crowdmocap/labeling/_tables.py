@@ -43,9 +43,15 @@ def unwrap_segments(values: FloatArray, segment_start: IntArray, period: float) 
     step = np.zeros_like(values)
     step[1:] = circular_difference(values[1:], values[:-1], period)
     step[segment_start] = 0.0
-    total = np.cumsum(step)
-    seg = np.searchsorted(segment_start, np.arange(values.size), side="right") - 1
-    return values[segment_start[seg]] + total - total[segment_start[seg]]
+    np.cumsum(step, out=step)
+    # Row r belongs to the last segment starting at or before it (as a right-sided
+    # search would find), in linear time.
+    starts = np.asarray(segment_start, dtype=np.int64)
+    first = np.repeat(starts, np.diff(np.append(starts, values.size)))
+    out = values[first]
+    out += step
+    out -= step[first]
+    return out
 
 
 @dataclass(frozen=True)
@@ -91,7 +97,7 @@ class SampleTable:
             s=s,
             s_wrapped=s_wrapped,
             d=np.asarray(d, dtype=np.float64),
-            z=samples[:, 2].copy(),
+            z=samples[:, 2],  # a view: the capture's samples are never changed
             period=float(lane.length),
         )
 

@@ -85,13 +85,7 @@ def build_participant_tracks(
             if last_frame >= 0:
                 pred = last_s
                 if f0 > last_frame:
-                    pred = float(
-                        flow.advect(
-                            np.array([last_s]),
-                            np.array([last_frame / frame_rate]),
-                            np.array([f0 / frame_rate]),
-                        )[0]
-                    )
+                    pred = flow.advect_one(last_s, last_frame / frame_rate, f0 / frame_rate)
                 s += np.round((pred - s[0]) / period) * period
             total[f0:f1] += s
             total_d[f0:f1] += tracks.d[tracks.block(g)]
@@ -184,7 +178,7 @@ def assign_fragments(
     options: LabelingOptions,
     *,
     n_candidates: int = 3,
-    chunk_samples: int = 1 << 18,
+    chunk_samples: int = 1 << 16,
 ) -> FragmentAssignment:
     """Give every fragment to the participant whose centre it follows best.
 
@@ -205,12 +199,18 @@ def assign_fragments(
     offset = capture.fragment_offset
     middle = (offset[:-1] + offset[1:] - 1) // 2
     frame = table.frame[middle]
-    ref = np.abs(
-        circular_difference(table.s_wrapped[middle][:, None], ptracks.s[frame], ptracks.period)
-    )
-    ref = np.where(np.isfinite(ref), ref, np.inf)
     k = min(n_candidates, n_p)
-    cand = np.argsort(ref, axis=1)[:, :k]  # (n_frag, k)
+    cand = np.empty((n_frag, k), dtype=np.int64)
+    step = max(1, chunk_samples // max(n_p, 1))
+    for c0 in range(0, n_frag, step):  # rows are sorted on their own: chunks are exact
+        mid = middle[c0 : c0 + step]
+        ref = np.abs(
+            circular_difference(
+                table.s_wrapped[mid][:, None], ptracks.s[frame[c0 : c0 + step]], ptracks.period
+            )
+        )
+        ref = np.where(np.isfinite(ref), ref, np.inf)
+        cand[c0 : c0 + step] = np.argsort(ref, axis=1)[:, :k]
     means = np.empty((n_frag, k))
     maxes = np.empty((n_frag, k))
     drift = np.empty((n_frag, k))
@@ -295,10 +295,14 @@ def absorb_leftovers(
         Updated track lists, and ``(leftover index, participant, cost, runner_up)`` of
         each chain absorbed.
     """
-    members = [m.copy() for m in members]
+    members = list(members)
     ptracks = build_participant_tracks(tracks, members, flow, frame_rate, n_frames)
     period = tracks.period
     merges: list[tuple[int, int, float, float]] = []
+    # A participant's centre is rebuilt only when a later chain could go to them: one
+    # seen while that chain is (``measured``, kept up to date exactly) cannot, so the
+    # rebuild waits (the result is the same as rebuilding after every merge).
+    stale: set[int] = set()
     for k, groups in enumerate(leftovers):
         frames_list = []
         s_list = []
@@ -312,6 +316,12 @@ def absorb_leftovers(
         sub = slice(None, None, max(1, frames.size // 200))
         frames, s_c = frames[sub], s_c[sub]
         overlap = ptracks.measured[frames].mean(axis=0)
+        for p in sorted(stale):
+            if overlap[p] <= max_overlap:
+                one = build_participant_tracks(tracks, [members[p]], flow, frame_rate, n_frames)
+                ptracks.s[:, p] = one.s[:, 0]
+                ptracks.d[:, p] = one.d[:, 0]
+                stale.discard(p)
         diff = np.abs(circular_difference(s_c[:, None], ptracks.s[frames], period))
         finite = np.isfinite(diff)
         count = finite.sum(axis=0)
@@ -324,9 +334,8 @@ def absorb_leftovers(
         if not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
             continue
         members[best] = np.concatenate((members[best], groups))
-        one = build_participant_tracks(tracks, [members[best]], flow, frame_rate, n_frames)
-        ptracks.s[:, best] = one.s[:, 0]
-        ptracks.d[:, best] = one.d[:, 0]
-        ptracks.measured[:, best] = one.measured[:, 0]
+        for g in groups.tolist():
+            ptracks.measured[int(tracks.start[g]) : int(tracks.stop[g]), best] = True
+        stale.add(best)
         merges.append((k, best, float(cost[best]), runner))
     return members, merges

@@ -191,9 +191,9 @@ def _block_pairs(
     frame = table.frame[all_rows]
     order = np.lexsort((s_key, frame))
     all_rows, s_key, copy, frame = all_rows[order], s_key[order], copy[order], frame[order]
-    firsts: list[IntArray] = []
-    seconds: list[IntArray] = []
+    keys: list[IntArray] = []
     ds_list: list[FloatArray] = []
+    dist_list: list[FloatArray] = []
     k = 1
     while k < all_rows.size:
         same = (frame[k:] == frame[:-k]) & (s_key[k:] - s_key[:-k] <= window)
@@ -201,23 +201,23 @@ def _block_pairs(
             break
         same &= ~(copy[k:] & copy[:-k])
         idx = np.flatnonzero(same)
-        firsts.append(all_rows[idx])
-        seconds.append(all_rows[idx + k])
-        ds_list.append(s_key[idx + k] - s_key[idx])
+        row_a = all_rows[idx]
+        row_b = all_rows[idx + k]
+        dist = np.linalg.norm(capture.samples[row_a] - capture.samples[row_b], axis=1)
+        # Pairs farther apart than a body never count as close.
+        keep = dist <= options.group_max_span_m
+        fa = table.fragment[row_a[keep]]
+        fb = table.fragment[row_b[keep]]
+        keys.append(np.minimum(fa, fb) * n_frag + np.maximum(fa, fb))
+        ds_list.append((s_key[idx + k] - s_key[idx])[keep])
+        dist_list.append(dist[keep])
         k += 1
-    if not firsts:
+    if not keys:
         empty = np.zeros(0)
         return np.zeros(0, np.int64), empty, empty, empty, empty
-    row_a = np.concatenate(firsts)
-    row_b = np.concatenate(seconds)
+    key = np.concatenate(keys)
     ds = np.concatenate(ds_list)
-    fa = table.fragment[row_a]
-    fb = table.fragment[row_b]
-    dist = np.linalg.norm(capture.samples[row_a] - capture.samples[row_b], axis=1)
-    # Pairs farther apart than a body never count as close.
-    keep = dist <= options.group_max_span_m
-    fa, fb, ds, dist = fa[keep], fb[keep], ds[keep], dist[keep]
-    key = np.minimum(fa, fb) * n_frag + np.maximum(fa, fb)
+    dist = np.concatenate(dist_list)
     unique, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
     sums: list[FloatArray] = [
         np.bincount(inverse, x).astype(np.float64) for x in (ds, dist, dist * dist)
@@ -342,6 +342,10 @@ def group_fragments(
     merges: list[tuple[float, float, float]] = []
     refused: list[tuple[float, float, float]] = []
     limit = options.max_markers
+    # Per group root: its span of frames and its largest number of members at once.
+    span_start = start.copy()
+    span_stop = stop.copy()
+    concurrency = (stop > start).astype(np.int64)
     for row, c in zip(idx.tolist(), cost.tolist(), strict=True):
         a = int(pairs.first[row])
         b = int(pairs.second[row])
@@ -350,13 +354,24 @@ def group_fragments(
             continue
         ma = members.get(ra, [ra])
         mb = members.get(rb, [rb])
-        both = np.array(ma + mb)
-        if _max_concurrency(start[both], stop[both]) > limit:
+        # Only members seen while the other group is can clash: the checks look at
+        # those alone (each group on its own already passed them when it was formed).
+        arr_a, arr_b = np.array(ma), np.array(mb)
+        span_a = (int(span_start[ra]), int(span_stop[ra]))
+        span_b = (int(span_start[rb]), int(span_stop[rb]))
+        lo, hi = max(span_a[0], span_b[0]), min(span_a[1], span_b[1])
+        arr_a = arr_a[(start[arr_a] < hi) & (stop[arr_a] > lo)]
+        arr_b = arr_b[(start[arr_b] < hi) & (stop[arr_b] > lo)]
+        both = np.concatenate((arr_a, arr_b))
+        joint = max(
+            _max_concurrency(np.maximum(start[both], lo), np.minimum(stop[both], hi)),
+            int(concurrency[ra]),
+            int(concurrency[rb]),
+        )
+        if joint > limit:
             refused.append((a, b, c))
             continue
-        if not _all_overlaps_accepted(
-            np.array(ma), np.array(mb), start, stop, accepted, n_frag, stride
-        ):
+        if not _all_overlaps_accepted(arr_a, arr_b, start, stop, accepted, n_frag, stride):
             refused.append((a, b, c))
             continue
         if forbid_of:
@@ -367,7 +382,13 @@ def group_fragments(
         if len(ma) < len(mb):
             ra, rb, ma, mb = rb, ra, mb, ma
         parent[rb] = ra
-        members[ra] = ma + mb
+        concurrency[ra] = joint
+        span_start[ra] = min(span_a[0], span_b[0])
+        span_stop[ra] = max(span_a[1], span_b[1])
+        if ra in members:
+            members[ra].extend(mb)
+        else:
+            members[ra] = ma + mb
         members.pop(rb, None)
         merges.append((a, b, c))
     roots = np.array([root(i) for i in range(n_frag)], dtype=np.int64)

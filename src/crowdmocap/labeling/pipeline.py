@@ -148,6 +148,7 @@ def label_capture(
         still = static_fragments(cap, options)
         moving_rows = np.flatnonzero((eligible & ~still)[table.fragment])
         pre_flow = build_flow_field(table, moving_rows, rate, cap.n_frames)
+        del moving_rows  # one index per sample: free it before the next stages
         lone_static = still_in_moving_crowd(cap, table, still & eligible, pre_flow, options)
         eligible &= ~lone_static
     else:
@@ -168,6 +169,7 @@ def label_capture(
         (group[table.fragment] >= 0) & is_multi[np.maximum(group[table.fragment], 0)]
     )
     flow = build_flow_field(table, flow_rows, rate, cap.n_frames)
+    del flow_rows
     static = (
         static_reflections(tracks, flow, rate, options)
         if options.ghost_rule == "comotion"
@@ -208,6 +210,7 @@ def label_capture(
             tracks, every_chain, flow, rate, cap.n_frames, extrapolate_s=0.0
         )
         n_est, count_info = estimate_participant_count(alive.s, lane.length)
+        del alive, every_chain
         target = max(n_est, 1)
         count_info = {"estimated": True, "n_participants": n_est, **count_info}
     else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +13,6 @@ from crowdmocap.labeling._tables import (
     IntArray,
     SampleTable,
     circular_difference,
-    circular_mean,
     unwrap_segments,
 )
 
@@ -79,7 +79,12 @@ class GroupTracks:
 
 
 def build_group_tracks(
-    capture: Capture, table: SampleTable, group: IntArray, n_groups: int
+    capture: Capture,
+    table: SampleTable,
+    group: IntArray,
+    n_groups: int,
+    *,
+    chunk_samples: int = 1 << 18,
 ) -> GroupTracks:
     """Compute the centre track of each group from its markers."""
     frag_group = group
@@ -89,14 +94,31 @@ def build_group_tracks(
     np.minimum.at(start, frag_group[grouped], capture.fragment_start[grouped])
     np.maximum.at(stop, frag_group[grouped], capture.fragment_stop[grouped])
     offset = np.concatenate(([0], np.cumsum(stop - start))).astype(np.int64)
-    sample_group = frag_group[table.fragment]
-    rows = np.flatnonzero(sample_group >= 0)
-    g = sample_group[rows]
-    key = offset[g] + table.frame[rows] - start[g]
     n = int(offset[-1])
-    s_wrapped = circular_mean(table.s_wrapped[rows], key, n, table.period)
-    count = np.bincount(key, minlength=n).astype(np.int64)
-    d = np.bincount(key, table.d[rows], minlength=n) / np.maximum(count, 1)
+    period = table.period
+    cos_sum = np.zeros(n)
+    sin_sum = np.zeros(n)
+    d_sum = np.zeros(n)
+    count = np.zeros(n, dtype=np.int64)
+    n_samples = np.zeros(n_groups, dtype=np.int64)
+    # Samples in chunks: the per-sample temporaries stay small whatever the trial's
+    # length. ``np.add.at`` adds in row order into one accumulator, so the sums are the
+    # same, bit for bit, as one ``np.bincount`` over all samples.
+    for c0 in range(0, table.fragment.size, chunk_samples):
+        sample_group = frag_group[table.fragment[c0 : c0 + chunk_samples]]
+        local = np.flatnonzero(sample_group >= 0)
+        g = sample_group[local]
+        rows = local + c0
+        key = offset[g] + table.frame[rows] - start[g]
+        angle = 2 * np.pi * table.s_wrapped[rows] / period
+        np.add.at(cos_sum, key, np.cos(angle))
+        np.add.at(sin_sum, key, np.sin(angle))
+        np.add.at(d_sum, key, table.d[rows])
+        np.add.at(count, key, 1)
+        np.add.at(n_samples, g, 1)
+    s_wrapped = np.mod(np.arctan2(sin_sum, cos_sum), 2 * np.pi) * period / (2 * np.pi)
+    s_wrapped[count == 0] = np.nan
+    d = d_sum / np.maximum(count, 1)
     empty = count == 0
     if empty.any():  # fill frames with no marker by the previous one
         idx = np.where(empty, 0, np.arange(n))
@@ -104,7 +126,6 @@ def build_group_tracks(
         s_wrapped = s_wrapped[idx]
         d = d[idx]
     s = unwrap_segments(s_wrapped, offset[:-1], table.period) if n else s_wrapped
-    n_samples = np.bincount(g, minlength=n_groups).astype(np.int64)
     return GroupTracks(start, stop, offset, s, d, count, n_samples, table.period)
 
 
@@ -136,6 +157,26 @@ class FlowField:
             np.int64
         )
         return self.velocity[ti, si]
+
+    def at_one(self, t: float, s: float) -> float:
+        """Velocity at one time ``t`` and position ``s`` (same bins as :meth:`at`)."""
+        n_t, n_s = self.velocity.shape
+        ti = min(max(int(t / self.time_bin_s), 0), n_t - 1)
+        si = math.floor(s / self.s_bin_m) % n_s
+        return float(self.velocity[ti, si])
+
+    def advect_one(self, s0: float, t0: float, t1: float) -> float:
+        """Follow the flow from ``(t0, s0)`` to ``t1``: :meth:`advect` for one point."""
+        s, t = float(s0), float(t0)
+        dt = self.time_bin_s / 2
+        for _ in range(100000):
+            left = t1 - t
+            if not abs(left) > 1e-9:
+                break
+            step = min(max(left, -dt), dt)
+            s = s + self.at_one(t + step / 2, s) * step
+            t = t + step
+        return s
 
     def advect(self, s0: FloatArray, t0: FloatArray, t1: FloatArray) -> FloatArray:
         """Follow the flow from ``(t0, s0)`` to time ``t1`` (either direction)."""
@@ -171,13 +212,14 @@ def flow_path(
     n = max(1, int(np.ceil(abs(t_far - t0) / dt)))
     times = t0 + np.sign(t_far - t0) * dt * np.arange(n + 1)
     times[-1] = t_far
-    s = np.empty(n + 1)
-    s[0] = s0
+    path = [float(s0)]
+    t_list = times.tolist()
+    s_k = path[0]
     for k in range(n):
-        step = times[k + 1] - times[k]
-        s[k + 1] = s[k] + step * float(
-            flow.at(np.array([times[k] + step / 2]), np.array([s[k]]))[0]
-        )
+        step = t_list[k + 1] - t_list[k]
+        s_k = s_k + step * flow.at_one(t_list[k] + step / 2, s_k)
+        path.append(s_k)
+    s = np.array(path)
     if times[-1] < times[0]:
         times, s = times[::-1], s[::-1]
     return np.interp(t_frames, times, s)
@@ -191,6 +233,7 @@ def build_flow_field(
     *,
     time_bin_s: float = 0.25,
     s_bin_m: float = 0.5,
+    chunk_rows: int = 1 << 18,
 ) -> FlowField:
     """Estimate the crowd's velocity field from the samples ``rows`` of moving markers."""
     period = table.period
@@ -198,18 +241,27 @@ def build_flow_field(
     s_bin = period / n_s
     n_t = max(1, int(np.ceil(n_frames / frame_rate / time_bin_s)))
     rows = np.asarray(rows, dtype=np.int64)
-    rows = rows[rows + 1 < table.frame.size]
-    nxt = rows + 1
-    same = (table.fragment[nxt] == table.fragment[rows]) & (
-        table.frame[nxt] == table.frame[rows] + 1
-    )
-    rows, nxt = rows[same], nxt[same]
-    v = (table.s[nxt] - table.s[rows]) * frame_rate
-    ti = np.clip((table.frame[rows] / frame_rate / time_bin_s).astype(np.int64), 0, n_t - 1)
-    si = np.mod(np.floor(table.s_wrapped[rows] / s_bin), n_s).astype(np.int64)
-    key = ti * n_s + si
-    total = np.bincount(key, v, minlength=n_t * n_s).reshape(n_t, n_s)
-    count = np.bincount(key, minlength=n_t * n_s).reshape(n_t, n_s).astype(np.float64)
+    total_flat = np.zeros(n_t * n_s)
+    count_int = np.zeros(n_t * n_s, dtype=np.int64)
+    # Rows in chunks: the per-sample temporaries stay small whatever the trial's length.
+    # ``np.add.at`` adds in row order into one accumulator, so the sums are the same,
+    # bit for bit, as one ``np.bincount`` over all rows.
+    for c0 in range(0, rows.size, chunk_rows):
+        part = rows[c0 : c0 + chunk_rows]
+        part = part[part + 1 < table.frame.size]
+        nxt = part + 1
+        same = (table.fragment[nxt] == table.fragment[part]) & (
+            table.frame[nxt] == table.frame[part] + 1
+        )
+        part, nxt = part[same], nxt[same]
+        v = (table.s[nxt] - table.s[part]) * frame_rate
+        ti = np.clip((table.frame[part] / frame_rate / time_bin_s).astype(np.int64), 0, n_t - 1)
+        si = np.mod(np.floor(table.s_wrapped[part] / s_bin), n_s).astype(np.int64)
+        key = ti * n_s + si
+        np.add.at(total_flat, key, v)
+        np.add.at(count_int, key, 1)
+    total = total_flat.reshape(n_t, n_s)
+    count = count_int.reshape(n_t, n_s).astype(np.float64)
     # Smooth along the lane (circular) and over time, then divide.
     kernel = (np.roll(total, 1, 1) + 2 * total + np.roll(total, -1, 1)) / 4
     kcount = (np.roll(count, 1, 1) + 2 * count + np.roll(count, -1, 1)) / 4

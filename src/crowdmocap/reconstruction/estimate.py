@@ -63,6 +63,7 @@ from crowdmocap.reconstruction.orientation import (
     estimate_orientation,
     rotate_z,
     rough_centre,
+    shoulder_corrected,
     walking_sign,
 )
 from crowdmocap.reconstruction.outliers import MarkerCheck, check_runs, check_track
@@ -93,7 +94,9 @@ TRACK_PASSES = 2
 #: centre over this many seconds each side (:mod:`.lone_runs`) ...
 LONE_WINDOW_S = 3.0
 #: ... and re-read as another marker when further than this (m) from it.
-LONE_TOLERANCE = 0.2
+LONE_TOLERANCE = 0.25
+#: ... when at least this many seconds with two or more markers give the level.
+LONE_REFERENCE_S = 1.0
 #: Default method: bridging uncertainty (m per second of gap) allowed to a lone island
 #: along the lane, and the factor on ``track_tolerance`` allowed across it (a lone
 #: right marker, with its gait sway, lies up to 0.14 m across a long gap's bridge).
@@ -243,6 +246,20 @@ def estimate_trajectories_with_report(
     rough = rough_centre(positions)
     sign = walking_sign(lane, rough)
     alpha = estimate_orientation(lane, rough, sign=sign, mode="lane")
+    # On an oval the fitted straights and the walked path can disagree near the ends
+    # of the straights (raw20-oval-real); a circle's fit is well determined and the
+    # correction would only add the noise of the shoulders.
+    if (
+        method == "default"
+        and options.orientation == "lane"
+        and options.shoulder_window_s > 0
+        and lane.kind == "oval"
+    ):
+        w = options.shoulder_window_s
+        alpha = shoulder_corrected(
+            alpha, positions, marker_set.markers, frame_rate=marker_set.frame_rate,
+            windows_s=(w, 3.0 * w),
+        )  # fmt: skip
     if options.orientation == "velocity":
         alpha = _velocity_alpha(marker_set, lane, options, alpha, sign)
     checks: dict[str, int] = {}
@@ -377,7 +394,7 @@ def _estimate_default(
             )
         centres, n_lone = reread_lone_runs(
             positions, centres, visible, centre, alpha, skeleton.offsets, lane,
-            half=round(LONE_WINDOW_S * fr), min_reference=max(1, round(0.25 * fr)),
+            half=round(LONE_WINDOW_S * fr), min_reference=max(1, round(LONE_REFERENCE_S * fr)),
             tolerance=LONE_TOLERANCE,
         )  # fmt: skip
         checks["lone_relabeled_samples"] = n_lone

@@ -62,7 +62,8 @@ def reread_lone_runs(
     positions
         ``(n, P, M, 3)`` measured markers, NaN where missing.
     centres
-        ``(n, P, M, 3)`` centres the markers imply (as checked so far).
+        ``(n, P, M, 3)`` centres the markers imply (as checked so far); the re-read
+        runs are written into it.
     visible
         ``(n, P, M)`` kept markers.
     centre
@@ -84,7 +85,7 @@ def reread_lone_runs(
     Returns
     -------
     centres
-        A copy of ``centres`` with the re-read runs.
+        ``centres`` itself, with the re-read runs.
     relabeled
         Samples re-read.
     """
@@ -92,7 +93,7 @@ def reread_lone_runs(
     count = visible.sum(axis=2)
     lone_marker = np.where(count == 1, np.argmax(visible, axis=2), -1).T  # (P, n)
     run_id, first, stop = _lone_run_ids(lone_marker)
-    out = centres.copy()
+    out = centres
     if first.size == 0:
         return out, 0
     _, d_centre = lane.to_lane(centre[..., :2])
@@ -116,9 +117,13 @@ def reread_lone_runs(
     ids = run_id[rows]
     n_runs = first.size
     frames = np.bincount(ids, minlength=n_runs).astype(np.float64)
-    mean = np.stack(
-        [np.bincount(ids, weights=d_read[:, k], minlength=n_runs) for k in range(n_mark)], axis=1
-    ) / np.maximum(frames, 1.0)[:, None]
+    mean = (
+        np.stack(
+            [np.bincount(ids, weights=d_read[:, k], minlength=n_runs) for k in range(n_mark)],
+            axis=1,
+        )
+        / np.maximum(frames, 1.0)[:, None]
+    )
     dev = np.abs(mean - ref[:, None])
     own = lone_marker.ravel()[first]
     best = np.argmin(dev, axis=1)

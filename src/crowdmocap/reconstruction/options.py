@@ -68,6 +68,12 @@ class EstimationOptions:
     stop_speed
         Below this speed (m/s) a participant is taken as standing (velocity
         orientation falls back to the lane direction).
+    shoulder_window_s
+        Default method with ``"lane"`` orientation on an oval lane: the lane direction
+        is turned by the heading measured from the shoulders (``L``, ``R``), averaged
+        over this half-window in seconds (then three times it where the shoulders
+        are seen too rarely); corrects an oval found with straights that do not
+        follow the walked path. 0 turns it off.
     calibrate
         Default method: choose between lane interpolation and neighbours by hiding
         artificial gaps of well-measured stretches (self-calibration). False: lane
@@ -106,6 +112,7 @@ class EstimationOptions:
     max_speed: float = 2.5
     max_acceleration: float = 0.5
     stop_speed: float = 0.1
+    shoulder_window_s: float = 2.0
     calibrate: bool = True
     max_window_s: float = 4.5
     outlier_tolerance: float = 0.05
@@ -153,6 +160,11 @@ class EstimationOptions:
             )
         if not self.smooth_s >= 0:
             raise ConfigError(f"Expected smooth_s >= 0, but got {self.smooth_s!r}.")
+        if not self.shoulder_window_s >= 0:
+            raise ConfigError(
+                f"Expected shoulder_window_s >= 0, but got {self.shoulder_window_s!r}.",
+                hint="use 0 to keep the plain lane direction",
+            )
         if self.min_samples_factor < 1:
             raise ConfigError(
                 f"Expected min_samples_factor >= 1, but got {self.min_samples_factor}."

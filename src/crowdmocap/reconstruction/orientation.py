@@ -158,6 +158,7 @@ def shoulder_corrected(
     windows_s: tuple[float, ...] = (1.0, 4.0),
     min_frames_s: float = 0.2,
     max_turn: float = np.radians(30.0),
+    deadband: float = np.radians(1.5),
 ) -> FloatArray:
     """Turn the lane orientation by the heading measured from the shoulder markers.
 
@@ -186,6 +187,9 @@ def shoulder_corrected(
     max_turn
         Larger mean differences (radians) are not trusted (a wrongly labeled
         shoulder) and give no correction.
+    deadband
+        Turns (radians) within this of the participant's median turn are not
+        applied, larger ones are applied less this (soft threshold).
 
     Returns
     -------
@@ -210,4 +214,14 @@ def shoulder_corrected(
         mean = np.arctan2(sin_sum, cos_sum)
         turn = np.where(ok & (np.abs(mean) <= max_turn), mean, turn)
         done |= ok
-    return np.asarray(alpha + turn)
+    # A participant's constant turn (their own heading offset, shoulders not square)
+    # belongs to the skeleton: only the changes along the lane are corrected.
+    counted = done & (turn != 0.0)
+    have = counted.any(axis=0)
+    base = np.zeros(alpha.shape[1:])
+    base[have] = np.nanmedian(np.where(counted, turn, np.nan)[:, have], axis=0)
+    local = turn - base
+    # Turns within the noise of the average (the gait's yaw, seen in part) are left
+    # out, so that a lane that fits the walked path is used as it is.
+    local = np.sign(local) * np.maximum(np.abs(local) - deadband, 0.0)
+    return np.asarray(alpha + np.where(done, local, 0.0))
