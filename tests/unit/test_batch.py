@@ -329,7 +329,11 @@ def test_worker_processes_interrupt_and_resume(tmp_path: Path, rng: np.random.Ge
     assert "b.c3d" not in before
     assert all(v == ("failed" if k == "broken.c3d" else "done") for k, v in before.items())
     folders = {p.name for p in out.iterdir() if p.is_dir()}
-    assert folders == {Path(k).stem for k, v in before.items() if v == "done"}
+    # A worker may finish a trial while the interrupt stops the parent before it records
+    # the row: that folder is complete (it holds its completion marker) and is skipped on
+    # resume; no folder is partial.
+    assert folders >= {Path(k).stem for k, v in before.items() if v == "done"}
+    assert all((out / name / MARKER_NAME).is_file() for name in folders)
     assert _hidden(out) == []
 
     _trial(trials / "b.c3d")
@@ -338,7 +342,7 @@ def test_worker_processes_interrupt_and_resume(tmp_path: Path, rng: np.random.Ge
     after = _statuses(out)
     assert after == {
         "broken.c3d": "failed",
-        **{f"{k}.c3d": "skipped" if before.get(f"{k}.c3d") else "done" for k in "abcde"},
+        **{f"{k}.c3d": "skipped" if k in folders else "done" for k in "abcde"},
     }
     assert {p.parts[-2] for p in out.glob("*/trajectories.csv")} == set("abcde")
     assert (out / "b" / "trajectories.csv").read_text() == (trials / "b.c3d").read_text()

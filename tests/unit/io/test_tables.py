@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import warnings
 from pathlib import Path
 
@@ -66,12 +65,9 @@ def test_trajectories_csv_round_trip(tmp_path: Path, rng: np.random.Generator) -
     assert other.read_bytes() == path.read_bytes()
 
 
-def test_trajectories_csv_is_fast(tmp_path: Path, rng: np.random.Generator) -> None:
+def test_trajectories_csv_of_a_long_trial(tmp_path: Path, rng: np.random.Generator) -> None:
     traj = _trajectories(rng, n_frames=18_000, n=28)  # a quarter of a 12-minute trial
-    started = time.perf_counter()
-    write_trajectories_csv(tmp_path / "big.csv", traj)
-    elapsed = time.perf_counter() - started
-    assert elapsed < 5.0  # about 0.3 s idle (1.2 s for 72000 frames); generous for CI
+    write_trajectories_csv(tmp_path / "big.csv", traj)  # speed: make bench
     with (tmp_path / "big.csv").open() as handle:
         assert sum(1 for _ in handle) == 28 * 18_000 + 1
 

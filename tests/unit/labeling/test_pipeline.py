@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -233,22 +231,19 @@ def test_no_marker_held_twice(rng):
 
 
 @pytest.mark.slow
-def test_dense_trial_is_fast(rng):
+def test_dense_trial(rng):
     """28 walkers, 60 s at 120 Hz, 32 % loss (~550k samples, ~7k fragments).
 
-    Checks accuracy and that nothing is quadratic (a loose bound: shared machines).
+    Checks accuracy at full scale (speed is measured by ``make bench``).
     """
     lane = CircleLane(2.0)
     s, d = single_file(28, 60.0, rng=rng)
     ghosts, starts = ghost_fragments(50, s.shape[0], lane, rng)
     scene = make_scene(s, d, rng=rng, loss=0.32, ghosts=ghosts, ghost_starts=starts)
-    tic = time.perf_counter()
     result = label_capture(scene.capture, lane, n_participants=28)
-    elapsed = time.perf_counter() - tic
     scores = score_scene(scene, result)
     assert scores.right_participant >= 0.995
     assert scores.right_name >= 0.99
-    assert elapsed < 20.0
 
 
 def test_empty_and_ghost_only_captures():

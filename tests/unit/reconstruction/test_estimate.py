@@ -1,5 +1,3 @@
-import time
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -148,11 +146,11 @@ def test_estimate_moves_with_rotation_about_z_and_vertical_translation(lossy_tri
     assert np.allclose(out, base @ rot.T + np.array([0.0, 0.0, dz]), atol=1e-6)
 
 
-def test_estimation_is_fast_enough(rng):
+def test_a_crowd_of_28_for_72_s_is_estimated_everywhere(rng):
+    """Scale check (speed is measured by ``make bench``, not here)."""
     trial = make_ring_trial(rng, n_people=28, seconds=72, a=0.5, tau=1.0)
-    start = time.process_time()
-    estimate_trajectories(trial.markers, trial.lane)
-    assert time.process_time() - start < 5.0
+    positions = estimate_trajectories(trial.markers, trial.lane).positions
+    assert np.isfinite(positions).all()
 
 
 @pytest.mark.parametrize("orientation", ["lane", "velocity"])
