@@ -19,12 +19,15 @@ import numpy as np
 from crowdmocap.config import Config
 from crowdmocap.data import (
     SOURCE_ABSENT,
+    SOURCES,
     STATUS_GHOST,
     STATUS_LABELED,
     STATUS_UNASSIGNED,
+    STATUSES,
     Capture,
     Labeling,
     Trajectories,
+    find_runs,
 )
 from crowdmocap.errors import InvalidDataError
 from crowdmocap.geometry.lane import Alignment, Lane
@@ -245,36 +248,20 @@ def run_reconstruction(
         trajectories=trajectories,
         config=config,
         labeled_input=given is not None,
-        estimation=_as_dict(report),
+        estimation=dict(report.to_dict()),
         warnings=stages.warnings,
         timings=stages.timings,
     )
 
 
-def _as_dict(report: Any) -> dict[str, Any]:
-    if report is None:
-        return {}
-    if isinstance(report, dict):
-        return report
-    to_dict = getattr(report, "to_dict", None)
-    if callable(to_dict):
-        result = to_dict()
-        return dict(result)
-    return {"report": str(report)}
-
-
 def _longest_run(mask: Any) -> int:
     """Length of the longest run of True in a 1-D mask."""
-    from crowdmocap.data import find_runs
-
     starts, stops = find_runs(mask)
     return int((stops - starts).max()) if starts.size else 0
 
 
 def summarize(result: Reconstruction) -> dict[str, Any]:
     """Build the ``summary.json`` content of a reconstruction."""
-    from crowdmocap.data import SOURCES, STATUSES
-
     traj = result.trajectories
     lab = result.labeling
     cap = result.capture
