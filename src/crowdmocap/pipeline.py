@@ -333,24 +333,6 @@ def summarize(result: Reconstruction) -> dict[str, Any]:
     }
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"Object of type {type(value).__name__} is not JSON serialisable")
-
-
-def write_json(path: Path, content: Any) -> None:
-    """Write JSON deterministically (sorted keys are not used: order is meaningful)."""
-    import json
-
-    text = json.dumps(content, indent=2, default=_json_default, allow_nan=False)
-    path.write_text(text + "\n", encoding="utf-8")
-
-
 def write_outputs(result: Reconstruction, folder: Path, *, report: bool = True) -> list[str]:
     """Write the contract's files of a reconstruction into ``folder``.
 
@@ -369,8 +351,8 @@ def write_outputs(result: Reconstruction, folder: Path, *, report: bool = True) 
     alignment = result.alignment.to_dict()
     alignment["lane"] = result.lane.to_dict()
     alignment["floor_tilt_deg"] = result.alignment.tilt_deg()
-    write_json(folder / "alignment.json", alignment)
-    write_json(folder / "summary.json", _finite(summary))
+    io.write_json(folder / "alignment.json", alignment)
+    io.write_json(folder / "summary.json", summary)
     io.write_pedpy_txt(folder / "trajectories.txt", result.trajectories)
     io.write_labeled_c3d(folder / "labeled.c3d", result.labeling, result.capture)
     write_analysis_csv(folder / "analysis.csv", result.trajectories, result.lane)
@@ -388,17 +370,6 @@ def write_outputs(result: Reconstruction, folder: Path, *, report: bool = True) 
 
         written += write_report(result, folder, summary=summary)
     return written
-
-
-def _finite(value: Any) -> Any:
-    """Replace non-finite floats by None so that the JSON is strict."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if isinstance(value, float | np.floating) and not np.isfinite(value):
-        return None
-    return value
 
 
 def reconstruct(

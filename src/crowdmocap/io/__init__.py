@@ -23,6 +23,7 @@ from crowdmocap.io.capture import (
     is_unlabeled_name,
     read_capture,
 )
+from crowdmocap.io.json_file import write_json
 from crowdmocap.io.labeled import labeling_from_labels, write_labeled_c3d
 from crowdmocap.io.nexus_csv import read_nexus_csv
 from crowdmocap.io.pedpy_export import to_pedpy, write_pedpy_txt
@@ -52,6 +53,7 @@ __all__ = [
     "read_trajectories_csv",
     "to_pedpy",
     "write_c3d",
+    "write_json",
     "write_labeled_c3d",
     "write_markers_csv",
     "write_pedpy_txt",

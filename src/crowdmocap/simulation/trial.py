@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -287,6 +286,7 @@ def write_trial(trial: SimulatedTrial, path: str | Path) -> None:
     """
     from crowdmocap.io import (
         write_c3d,
+        write_json,
         write_markers_csv,
         write_trajectories_csv,
     )
@@ -302,17 +302,5 @@ def write_trial(trial: SimulatedTrial, path: str | Path) -> None:
         "lane": trial.lane.to_dict(),
         "tilt_deg": trial.alignment.tilt_deg(),
     }
-    (truth / "alignment.json").write_text(json.dumps(alignment, indent=2) + "\n", encoding="utf-8")
-    (truth / "scene.json").write_text(
-        json.dumps(trial.scene, indent=1, default=_json_default) + "\n", encoding="utf-8"
-    )
-
-
-def _json_default(value: object) -> object:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"Cannot write {type(value).__name__} to JSON")
+    write_json(truth / "alignment.json", alignment)
+    write_json(truth / "scene.json", trial.scene)
