@@ -197,6 +197,38 @@ def config_from_dict(table: dict[str, Any], *, base: Config | None = None) -> Co
     return replace(base, **changes)
 
 
+def read_toml(path: str | Path, *, what: str, option: str) -> dict[str, Any]:
+    """Read a TOML file given on the command line into a dictionary.
+
+    Parameters
+    ----------
+    path
+        The file.
+    what
+        What the file is, for messages (``"Configuration"``, ``"Overrides"``).
+    option
+        The option that named it (``"--config"``), for the hint.
+
+    Raises
+    ------
+    InputNotFoundError
+        When the file does not exist.
+    ConfigError
+        When it is not valid TOML.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputNotFoundError(
+            f"{what} file not found", path=str(path), hint=f"check the {option} path"
+        )
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(
+            f"Not a valid TOML file: {exc}", path=str(path), hint="fix the syntax"
+        ) from exc
+
+
 def load_config(path: str | Path, *, base: Config | None = None) -> Config:
     """Read a TOML configuration file.
 
@@ -207,17 +239,7 @@ def load_config(path: str | Path, *, base: Config | None = None) -> Config:
     ConfigError
         When it is not valid TOML or holds unknown keys or wrong types.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputNotFoundError(
-            "Configuration file not found", path=str(path), hint="check the --config path"
-        )
-    try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(
-            f"Not a valid TOML file: {exc}", path=str(path), hint="fix the syntax"
-        ) from exc
+    table = read_toml(path, what="Configuration", option="--config")
     try:
         return config_from_dict(table, base=base)
     except ConfigError as exc:

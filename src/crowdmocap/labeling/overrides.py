@@ -35,15 +35,15 @@ overrides are written after a first run and applied on a re-run.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from crowdmocap.config import read_toml
 from crowdmocap.data import Capture
-from crowdmocap.errors import ConfigError, InputNotFoundError
+from crowdmocap.errors import ConfigError
 
 __all__ = ["Assignment", "FragmentRef", "Overrides", "load_overrides", "overrides_from_dict"]
 
@@ -248,17 +248,7 @@ def load_overrides(path: str | Path, *, markers: tuple[str, ...] | None = None) 
     ConfigError
         When it is not valid TOML or does not follow the schema.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputNotFoundError(
-            "Overrides file not found", path=str(path), hint="check the --overrides path"
-        )
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(
-            f"Not a valid TOML file: {exc}", path=str(path), hint="fix the syntax"
-        ) from exc
+    data = read_toml(path, what="Overrides", option="--overrides")
     try:
         return overrides_from_dict(data, markers=markers)
     except ConfigError as exc:
