@@ -9,7 +9,11 @@ holds more than ``max_markers`` fragments at one frame. Merges are taken in orde
 increasing cost (Kruskal) and every merge keeps its cost. A merge also needs every other
 pair of members seen together to be compatible (complete linkage): always within
 ``group_max_distance_m`` along the lane and rigid, whatever their mean distance (it
-exceeds the paper's 0.13 m where a walker turns, at the ends of an oval).
+exceeds the paper's 0.13 m where a walker turns, at the ends of an oval). A merge that
+fails these checks only because of a few short members (a ghost moving with a walker
+for a moment, grouped with part of the body first) is made without them: they leave
+their group and are assigned later, fragment by fragment, instead of splitting one
+walker into two groups for seconds.
 
 Fragments are never compared all against all: samples are sorted by frame and position
 along the lane, and only samples of the same frame lying within ``group_max_distance_m``
@@ -79,12 +83,15 @@ class Grouping:
     refused
         ``(n_refused, 3)`` rows of pairs that passed the paper's rules but whose merge
         was refused (too many markers at once, or forbidden).
+    n_evicted
+        Short fragments taken out of a group to let a merge go ahead.
     """
 
     group: IntArray
     n_groups: int
     merges: FloatArray
     refused: FloatArray
+    n_evicted: int = 0
 
 
 def _stride(frame_rate: float, rate_hz: float) -> int:
@@ -232,7 +239,7 @@ def _max_concurrency(starts: IntArray, stops: IntArray) -> int:
     return int(count.max()) if count.size else 0
 
 
-def _all_overlaps_accepted(
+def _incompatible_pairs(
     ma: IntArray,
     mb: IntArray,
     start: IntArray,
@@ -240,8 +247,8 @@ def _all_overlaps_accepted(
     accepted: IntArray,
     n_frag: int,
     stride: int,
-) -> bool:
-    """True when every pair of members of two groups seen together is compatible.
+) -> tuple[IntArray, IntArray]:
+    """Pairs of members of two groups seen together that are not compatible.
 
     Complete linkage: a marker joins a group only if it stays close to *every* member
     it is seen with (``accepted``: always within the window and rigid), so a static
@@ -252,13 +259,71 @@ def _all_overlaps_accepted(
     hi = np.minimum(stop[ma][:, None], stop[mb][None, :])
     seen = _count_multiples(lo, hi, stride) > 0
     ia, ib = np.nonzero(seen)
-    if ia.size == 0:
-        return True
     x, y = ma[ia], mb[ib]
+    if x.size == 0:
+        return x, y
     keys = np.minimum(x, y) * n_frag + np.maximum(x, y)
-    pos = np.searchsorted(accepted, keys)
-    pos = np.minimum(pos, accepted.size - 1)
-    return bool(accepted.size and np.all(accepted[pos] == keys))
+    pos = np.minimum(np.searchsorted(accepted, keys), max(accepted.size - 1, 0))
+    good = accepted[pos] == keys if accepted.size else np.zeros(keys.size, dtype=bool)
+    return x[~good], y[~good]
+
+
+def _crowded(starts: IntArray, stops: IntArray, lo: int, hi: int, limit: int) -> IntArray:
+    """Indices of the intervals covering a frame of ``[lo, hi)`` held by over ``limit``."""
+    count = np.zeros(hi - lo + 1, dtype=np.int64)
+    a = np.clip(starts, lo, hi) - lo
+    b = np.clip(stops, lo, hi) - lo
+    np.add.at(count, a, 1)
+    np.add.at(count, b, -1)
+    over = np.cumsum(count)[:-1] > limit
+    if not over.any():
+        return np.zeros(0, dtype=np.int64)
+    marks = np.concatenate(([0], np.cumsum(over)))
+    return np.flatnonzero(marks[b] - marks[a] > 0)
+
+
+def _evictions(
+    arr_a: IntArray,
+    arr_b: IntArray,
+    keep: tuple[int, int],
+    *,
+    start: IntArray,
+    stop: IntArray,
+    window: tuple[int, int],
+    limit: int,
+    incompatible: tuple[IntArray, IntArray],
+    max_frames: int,
+    budget: int,
+) -> IntArray | None:
+    """Short members whose removal lets two groups merge, or None.
+
+    Every incompatible pair loses its shorter member, then the shortest members seen
+    where the merged group would hold more than ``limit`` markers go one by one.
+    Only members shorter than ``max_frames`` (never the pair ``keep`` being merged)
+    may go, together at most ``budget`` samples.
+    """
+    length = stop - start
+    out: set[int] = set()
+    for x, y in zip(*incompatible, strict=True):
+        shorter = int(x) if length[x] <= length[y] else int(y)
+        out.add(shorter)
+    both = np.concatenate((arr_a, arr_b))
+    lo, hi = window
+    while True:
+        rest = both[~np.isin(both, list(out))] if out else both
+        crowd = rest[_crowded(start[rest], stop[rest], lo, hi, limit)]
+        if crowd.size == 0:
+            break
+        crowd = crowd[~np.isin(crowd, keep)]
+        if crowd.size == 0:
+            return None
+        out.add(int(crowd[np.argmin(length[crowd])]))
+    gone = np.array(sorted(out), dtype=np.int64)
+    if gone.size == 0 or np.isin(gone, keep).any():
+        return None
+    if length[gone].max() >= max_frames or int(length[gone].sum()) > budget:
+        return None
+    return gone
 
 
 def group_fragments(
@@ -342,6 +407,30 @@ def group_fragments(
     merges: list[tuple[float, float, float]] = []
     refused: list[tuple[float, float, float]] = []
     limit = options.max_markers
+    n_samples = (stop - start).astype(np.int64)
+    evict_frames = max(1, round(options.group_evict_max_s * capture.frame_rate))
+    n_evicted = 0
+
+    def evict(r: int, group_members: list[int], gone: IntArray) -> None:
+        """Take ``gone`` out of the group rooted at ``r`` (each alone again)."""
+        rest = [m for m in group_members if m not in set(gone.tolist())]
+        for m in gone.tolist():
+            parent[m] = m
+            span_start[m], span_stop[m] = start[m], stop[m]
+            concurrency[m] = 1
+            n_samples[m] = stop[m] - start[m]
+        members.pop(r, None)
+        new_root = rest[0]
+        for m in rest:
+            parent[m] = new_root
+        if len(rest) > 1:
+            members[new_root] = rest
+        arr = np.array(rest)
+        span_start[new_root] = start[arr].min()
+        span_stop[new_root] = stop[arr].max()
+        concurrency[new_root] = _max_concurrency(start[arr], stop[arr])
+        n_samples[new_root] = int((stop[arr] - start[arr]).sum())
+
     # Per group root: its span of frames and its largest number of members at once.
     span_start = start.copy()
     span_stop = stop.copy()
@@ -368,12 +457,35 @@ def group_fragments(
             int(concurrency[ra]),
             int(concurrency[rb]),
         )
-        if joint > limit:
-            refused.append((a, b, c))
-            continue
-        if not _all_overlaps_accepted(arr_a, arr_b, start, stop, accepted, n_frag, stride):
-            refused.append((a, b, c))
-            continue
+        bad = _incompatible_pairs(arr_a, arr_b, start, stop, accepted, n_frag, stride)
+        if joint > limit or bad[0].size:
+            gone = _evictions(
+                arr_a, arr_b, (a, b), start=start, stop=stop, window=(lo, hi), limit=limit,
+                incompatible=bad, max_frames=evict_frames,
+                budget=int(options.group_evict_max_share * min(n_samples[ra], n_samples[rb])),
+            )  # fmt: skip
+            if gone is None:
+                refused.append((a, b, c))
+                continue
+            rest_a, rest_b = arr_a[~np.isin(arr_a, gone)], arr_b[~np.isin(arr_b, gone)]
+            if _incompatible_pairs(rest_a, rest_b, start, stop, accepted, n_frag, stride)[0].size:
+                refused.append((a, b, c))
+                continue
+            for r in (ra, rb):
+                group_members = members.get(r, [r])
+                if np.isin(group_members, gone).any():
+                    evict(r, group_members, gone)
+            ra, rb = root(a), root(b)
+            ma, mb = members.get(ra, [ra]), members.get(rb, [rb])
+            span_a = (int(span_start[ra]), int(span_stop[ra]))
+            span_b = (int(span_start[rb]), int(span_stop[rb]))
+            both = np.concatenate((rest_a, rest_b))
+            joint = max(
+                _max_concurrency(np.maximum(start[both], lo), np.minimum(stop[both], hi)),
+                int(concurrency[ra]),
+                int(concurrency[rb]),
+            )
+            n_evicted += int(gone.size)
         if forbid_of:
             set_b = set(mb)
             if any(forbid_of.get(m, set()) & set_b for m in ma):
@@ -383,6 +495,7 @@ def group_fragments(
             ra, rb, ma, mb = rb, ra, mb, ma
         parent[rb] = ra
         concurrency[ra] = joint
+        n_samples[ra] += n_samples[rb]
         span_start[ra] = min(span_a[0], span_b[0])
         span_stop[ra] = max(span_a[1], span_b[1])
         if ra in members:
@@ -401,4 +514,5 @@ def group_fragments(
         n_groups=n_groups,
         merges=np.array(merges, dtype=np.float64).reshape(-1, 3),
         refused=np.array(refused, dtype=np.float64).reshape(-1, 3),
+        n_evicted=n_evicted,
     )

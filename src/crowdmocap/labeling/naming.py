@@ -8,8 +8,12 @@ its own data, and fragments take roles so that one role is never held by two fra
 of a participant at once. Lateral offsets are taken relative to where the crowd walks
 at each place along the lane (the real path departs from the fitted lane, most at the
 ends of an oval), and a fragment's misfit across and along the lane counts only the
-frames where another marker of its participant is seen. Also here: splitting fragments
-whose samples jump from one marker to another.
+frames where another marker of its participant is seen. A fragment that starts where
+another of its participant's fragments ended a moment before (the same marker, lost
+for a few frames) is named with it: alone, the inner shoulder of a walker off the
+usual path looks like another marker, its continuation does not (see
+:func:`continuations`). Also here: splitting fragments whose samples jump from one
+marker to another.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circu
 from crowdmocap.labeling.assignment import ParticipantTracks
 from crowdmocap.labeling.options import LabelingOptions
 
-__all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
+__all__ = ["Naming", "continuations", "find_jumps", "name_markers", "split_jumps"]
 
 #: Initial template (lateral offset to the left, height above the shoulders) per role
 #: H, L, R, N.
@@ -63,6 +67,141 @@ def split_jumps(capture: Capture, options: LabelingOptions) -> tuple[Capture, In
     if cuts.size == 0:
         return capture, np.arange(capture.n_fragments, dtype=np.int64)
     return capture.split_fragments(cuts)
+
+
+def continuations(
+    capture: Capture,
+    frags: IntArray,
+    *,
+    max_gap_s: float,
+    max_distance_m: float,
+    velocity_frames: int = 6,
+    ambiguity_ratio: float = 2.0,
+) -> IntArray:
+    """The fragment each fragment of one participant continues, -1 for none.
+
+    Fragment ``g`` is continued by ``f`` when ``f`` starts at most ``max_gap_s`` after
+    ``g`` ended, where ``g`` was heading: extrapolated linearly from both sides across
+    the gap, the two ends meet within ``max_distance_m`` (growing to twice that at
+    ``max_gap_s``, as the extrapolation drifts). Both must choose each other, and the
+    next best candidate of either must lie ``ambiguity_ratio`` times farther: two
+    markers of one body are 0.1 m apart or more, an interrupted one resumes within
+    centimetres.
+
+    Parameters
+    ----------
+    capture
+        The capture (any frame of reference; metres).
+    frags
+        ``(k,)`` fragment indices of one participant.
+    max_gap_s, max_distance_m
+        The longest gap bridged and the distance allowed across a very short one.
+    velocity_frames
+        Samples at each end giving its velocity.
+    ambiguity_ratio
+        How much farther the runner-up must be.
+
+    Returns
+    -------
+    ``(k,)`` local index (into ``frags``) of the fragment continued, -1 for none.
+    """
+    k = frags.size
+    out = np.full(k, -1, dtype=np.int64)
+    if k < 2:
+        return out
+    start = capture.fragment_start[frags]
+    stop = capture.fragment_stop[frags]
+    head = capture.fragment_offset[frags]
+    tail = capture.fragment_offset[frags + 1] - 1
+    samples = capture.samples
+    # Velocity (per frame) over the last and the first ``velocity_frames`` samples.
+    span = np.minimum(tail - head, velocity_frames - 1)
+    per = np.maximum(span, 1)[:, None]
+    v_end = (samples[tail] - samples[tail - span]) / per
+    v_start = (samples[head + span] - samples[head]) / per
+    max_gap = max(1, round(max_gap_s * capture.frame_rate))
+    # Candidate pairs (g ended, f starts): g's stop in [start_f - max_gap, start_f].
+    by_stop = np.argsort(stop, kind="stable")
+    lo = np.searchsorted(stop[by_stop], start - max_gap, side="left")
+    hi = np.searchsorted(stop[by_stop], start, side="right")
+    counts = hi - lo
+    if counts.sum() == 0:
+        return out
+    f = np.repeat(np.arange(k), counts)
+    within = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    g = by_stop[np.repeat(lo, counts) + within]
+    keep = g != f
+    f, g = f[keep], g[keep]
+    gap = (start[f] - stop[g] + 1).astype(np.float64)  # frames from g's last to f's first
+    forward = samples[tail[g]] + v_end[g] * gap[:, None] - samples[head[f]]
+    backward = samples[head[f]] - v_start[f] * gap[:, None] - samples[tail[g]]
+    dist = 0.5 * (np.linalg.norm(forward, axis=1) + np.linalg.norm(backward, axis=1))
+    limit = max_distance_m * (1.0 + gap / max_gap)
+
+    # Each side's best and runner-up.
+    def best_of(owner: IntArray) -> tuple[IntArray, FloatArray]:
+        order = np.lexsort((dist, owner))
+        sorted_owner = owner[order]
+        group = np.flatnonzero(np.r_[True, sorted_owner[1:] != sorted_owner[:-1]])
+        rank = np.arange(order.size) - np.repeat(group, np.diff(np.r_[group, order.size]))
+        best = np.full(k, -1, dtype=np.int64)
+        best[sorted_owner[rank == 0]] = order[rank == 0]
+        second = np.full(k, np.inf)
+        second[sorted_owner[rank == 1]] = dist[order[rank == 1]]
+        return best, second
+
+    best_f, second_f = best_of(f)
+    best_g, second_g = best_of(g)
+    fi = np.flatnonzero(best_f >= 0)
+    pair = best_f[fi]
+    gi = g[pair]
+    ok = (
+        (best_g[gi] == pair)
+        & (dist[pair] <= limit[pair])
+        & (np.minimum(second_f[fi], second_g[gi]) >= ambiguity_ratio * dist[pair])
+    )
+    out[fi[ok]] = gi[ok]
+    return out
+
+
+#: Weight of a sample seen alone (no other marker of its participant that frame)
+#: relative to one seen with others, when a chain's evidence is pooled.
+UNINFORMED_WEIGHT = 0.2
+
+
+def _pooled_cost(
+    cost: FloatArray,
+    fit: FloatArray,
+    w: FloatArray,
+    w_inf: FloatArray,
+    chain: IntArray,
+    chained: np.ndarray,
+) -> FloatArray:
+    """Role costs of the chained fragments replaced by their chain's pooled cost.
+
+    ``cost`` is each fragment's mean squared misfit per role over all its samples,
+    ``fit * w`` its sum over the informed samples (``w_inf`` of the ``w``).
+    """
+    informed = fit * w[:, None]
+    alone = np.maximum(cost * w[:, None] - informed, 0.0)
+    evidence = informed + UNINFORMED_WEIGHT * alone
+    weight = w_inf + UNINFORMED_WEIGHT * (w - w_inf)
+    n = chain.size
+    total = np.zeros((n, cost.shape[1]))
+    np.add.at(total, chain, evidence)
+    pooled = (
+        total[chain] / np.maximum(np.bincount(chain, weight, minlength=n)[chain], 1e-12)[:, None]
+    )
+    return np.where(chained[:, None], pooled, cost)
+
+
+def _chains(previous: IntArray, start: IntArray) -> IntArray:
+    """Chain id of every fragment (fragments linked by ``previous`` share one)."""
+    chain = np.arange(previous.size, dtype=np.int64)
+    for f in np.argsort(start, kind="stable").tolist():
+        if previous[f] >= 0:
+            chain[f] = chain[previous[f]]
+    return chain
 
 
 @dataclass(frozen=True)
@@ -286,10 +425,17 @@ def name_markers(
         frags = by_p[bounds[p] : bounds[p + 1]]
         if frags.size == 0:
             continue
+        previous = continuations(
+            capture,
+            frags,
+            max_gap_s=options.name_continuity_gap_s,
+            max_distance_m=options.name_continuity_distance_m,
+        )
         out = _name_participant(
             capture,
             table,
             frags,
+            _chains(previous, capture.fragment_start[frags]),
             ptracks.s[:, p],
             float(direction[p]),
             template[p],
@@ -373,6 +519,7 @@ def _name_participant(
     capture: Capture,
     table: SampleTable,
     frags: IntArray,
+    chain: IntArray,
     centre_s: FloatArray,
     sign: float,
     template: FloatArray,
@@ -385,6 +532,11 @@ def _name_participant(
     n_iterations: int,
 ) -> tuple[IntArray, FloatArray, np.ndarray, np.ndarray]:
     """Name the fragments ``frags`` of one participant (``template`` updated in place).
+
+    ``chain`` gives each of ``frags`` its chain of continuations (one marker lost for a
+    few frames at a time): the fragments of a chain are judged on their pooled
+    evidence, the frames where another marker is seen counting
+    :data:`UNINFORMED_WEIGHT` ``**-1`` times more than the others.
 
     Returns the role, cost, conflict and misfit of each of ``frags``.
     """
@@ -436,6 +588,7 @@ def _name_participant(
         options.name_max_misfit_m**2,
     )
     alone_limit = (options.name_alone_misfit_factor * options.name_max_misfit_m) ** 2
+    chained = np.bincount(chain, minlength=n_local)[chain] >= 2
     marker = np.full(n_local, -1, dtype=np.int64)
     cost_out = np.full(n_local, np.inf)
     conflict = np.zeros(n_local, dtype=bool)
@@ -468,6 +621,8 @@ def _name_participant(
             fit += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
         cost = np.maximum(cost, 0.0)
         fit = np.maximum(fit, 0.0)
+        if chained.any():
+            cost = _pooled_cost(cost, fit, w, w_inf, chain, chained)
         # Even alone, a fragment far from every role (all frames counted) is no marker.
         fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)
         marker[:] = -1

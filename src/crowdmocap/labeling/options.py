@@ -36,6 +36,12 @@ class LabelingOptions:
         of one participant while both are seen (rigid body).
     group_sample_rate_hz
         Grouping compares fragments on frames sub-sampled to about this rate.
+    group_evict_max_s, group_evict_max_share
+        A merge of two groups refused only because of a few short fragments (more
+        markers at once than a body has, or a member incompatible with the other
+        group: a ghost moving with a walker) goes ahead without them when each lasts
+        less than ``group_evict_max_s`` and together they hold at most this share of
+        the smaller group's samples; they are left to the later assignment.
     max_markers
         Most markers a participant wears (a group never holds more at once).
     track_min_duration_s
@@ -100,6 +106,11 @@ class LabelingOptions:
     name_centre_window_s, name_centre_long_window_s
         Half-windows (seconds) over which a participant's body centre is averaged when
         naming markers: the short one where enough markers are seen, else the long one.
+    name_continuity_gap_s, name_continuity_distance_m
+        A fragment starting at most ``name_continuity_gap_s`` after another fragment
+        of its participant ended, within ``name_continuity_distance_m`` (twice that
+        across the longest gap) of where that one was heading, continues that marker
+        and is named with it.
     name_min_rn_separation_m, name_rn_reset_separation_m
         When a participant's R and N templates come closer laterally than the first,
         they are set apart by the second (N is 6-8 cm from R towards the neck).
@@ -121,6 +132,8 @@ class LabelingOptions:
     group_max_span_m: float = 0.6
     group_rigid_std_m: float = 0.05
     group_sample_rate_hz: float = 40.0
+    group_evict_max_s: float = 0.5
+    group_evict_max_share: float = 0.1
     max_markers: int = 4
     track_min_duration_s: float = 0.25
     link_predictor: str = "flow"
@@ -128,7 +141,7 @@ class LabelingOptions:
     link_overlap_s: float = 1.0
     link_gate_m: float = 0.3
     link_gate_growth_m_per_s: float = 0.12
-    link_no_link_cost_m: float = 0.35
+    link_no_link_cost_m: float = 0.7
     link_order_penalty_m: float = 0.5
     link_relax_scales: tuple[float, ...] = ()
     assign_mean_distance_m: float = 0.15
@@ -148,6 +161,8 @@ class LabelingOptions:
     name_alone_misfit_factor: float = 2.0
     name_centre_window_s: float = 0.5
     name_centre_long_window_s: float = 1.5
+    name_continuity_gap_s: float = 0.25
+    name_continuity_distance_m: float = 0.03
     name_min_rn_separation_m: float = 0.04
     name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12
@@ -172,10 +187,14 @@ class LabelingOptions:
             "group_mean_distance_m",
             "group_max_distance_m",
             "group_sample_rate_hz",
+            "group_evict_max_s",
+            "group_evict_max_share",
             "link_gate_m",
             "assign_mean_distance_m",
             "assign_max_distance_m",
             "jump_distance_m",
+            "name_continuity_gap_s",
+            "name_continuity_distance_m",
         )
         for name in positive:
             value = getattr(self, name)

@@ -485,6 +485,7 @@ def label_capture(
         "n_fragments": n_frag,
         "n_split": int(n_frag - capture.n_fragments),
         "n_groups": int(tracks.n_groups),
+        "n_group_evictions": int(grouping.n_evicted),
         "n_tracks": int(keep.size),
         "n_chains": int(linking.n_chains),
         "n_links": int(linking.links.shape[0]),

@@ -267,8 +267,17 @@ def build_flow_field(
     kcount = (np.roll(count, 1, 1) + 2 * count + np.roll(count, -1, 1)) / 4
     kernel[1:-1] = (kernel[:-2] + 2 * kernel[1:-1] + kernel[2:]) / 4
     kcount[1:-1] = (kcount[:-2] + 2 * kcount[1:-1] + kcount[2:]) / 4
-    per_time = total.sum(axis=1) / np.maximum(count.sum(axis=1), 1)
-    velocity = np.where(kcount > 0.5, kernel / np.maximum(kcount, 1e-9), per_time[:, None])
+    known = kcount > 0.5
+    velocity = np.where(known, kernel / np.maximum(kcount, 1e-9), 0.0)
+    # Where nobody is seen (several walkers in a row hidden), the velocity between the
+    # nearest places seen ahead and behind at that time: in stop-and-go the crowd's
+    # mean speed says little about one stretch of the lane.
+    centres = (np.arange(n_s) + 0.5) * s_bin
+    for ti in np.flatnonzero(known.any(axis=1) & ~known.all(axis=1)).tolist():
+        row = known[ti]
+        velocity[ti, ~row] = np.interp(
+            centres[~row], centres[row], velocity[ti, row], period=period
+        )
     return FlowField(velocity, time_bin_s, s_bin, period)
 
 
