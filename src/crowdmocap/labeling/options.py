@@ -137,7 +137,7 @@ class LabelingOptions:
     max_markers: int = 4
     track_min_duration_s: float = 0.25
     link_predictor: str = "flow"
-    link_search_gap_s: float = 7.0
+    link_search_gap_s: float = 10.0
     link_overlap_s: float = 1.0
     link_gate_m: float = 0.3
     link_gate_growth_m_per_s: float = 0.12
