@@ -99,6 +99,26 @@ def _candidate_pairs(
     return keep[a[ok]], keep[b[ok]]
 
 
+def _spans_common_gap(
+    tracks: GroupTracks, keep: IntArray, end_a: IntArray, start_b: IntArray, min_frames: int
+) -> NDArray[np.bool_]:
+    """True for gaps ``(end_a, start_b)`` holding ``min_frames`` frames where no track is seen.
+
+    Counted over the whole gap (a gap of one walker is rarely empty of others for a
+    second; everyone hidden at once is).
+    """
+    if keep.size == 0 or end_a.size == 0:
+        return np.zeros(end_a.size, dtype=bool)
+    n_frames = int(tracks.stop[keep].max())
+    cover = np.zeros(n_frames + 1, dtype=np.int64)
+    np.add.at(cover, tracks.start[keep], 1)
+    np.add.at(cover, tracks.stop[keep], -1)
+    empty = np.concatenate(([0], np.cumsum(np.cumsum(cover)[:n_frames] == 0)))
+    lo = np.clip(end_a + 1, 0, n_frames)
+    hi = np.clip(start_b, 0, n_frames)
+    return np.asarray((empty[np.maximum(hi, lo)] - empty[lo]) >= min_frames)
+
+
 def score_candidates(
     tracks: GroupTracks,
     keep: IntArray,
@@ -121,6 +141,9 @@ def score_candidates(
     rough = np.abs(circular_difference(s_start, s_end, period))
     gate = gate_scale * (options.link_gate_m + options.link_gate_growth_m_per_s * np.abs(gap_s))
     plausible = rough <= gate + 2.0 * np.maximum(gap_s, 0)
+    # A gap over which nobody is seen for a while is bridged by link_across_common_gaps
+    # (the crowd's flow is unknown there; order and own speeds tell more).
+    plausible &= ~_spans_common_gap(tracks, keep, end_a, start_b, round(frame_rate))
     a, b, end_a, start_b = a[plausible], b[plausible], end_a[plausible], start_b[plausible]
     gap_s, s_end, s_start = gap_s[plausible], s_end[plausible], s_start[plausible]
     gap_frames, gate = gap_frames[plausible], gate[plausible]

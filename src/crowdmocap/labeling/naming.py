@@ -256,10 +256,14 @@ def _window_sum(weight: FloatArray, half: int) -> FloatArray:
 
 
 def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) -> FloatArray:
-    """Weighted moving mean over the shortest window (of ``halves``) holding enough weight.
+    """Weighted moving mean over the shortest window holding enough weight.
 
     Enough: as much weight as two markers seen on half the frames of the shortest
-    window. The longest window is the fallback.
+    window. Frames where even that window is short of weight (a stretch seen through
+    one marker) take the level interpolated in time between the nearest frames that
+    have it: a walker drifting across the lane is where it was a moment before, not
+    at its mean of the seconds around. Columns without any such frame fall back on
+    the longer windows of ``halves``.
     """
     need = 2.0 * (2 * halves[0] + 1) * 0.5
     out = _smooth_columns(values, weight, halves[-1])
@@ -267,6 +271,12 @@ def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) 
         mean = _smooth_columns(values, weight, half)
         enough = (_window_sum(weight, half) >= need) & np.isfinite(mean)
         out = np.where(enough, mean, out)
+    short = _smooth_columns(values, weight, halves[0])
+    enough = (_window_sum(weight, halves[0]) >= need) & np.isfinite(short)
+    frames = np.arange(values.shape[0])
+    for c in np.flatnonzero(enough.any(axis=0) & ~enough.all(axis=0)).tolist():
+        ok = enough[:, c]
+        out[~ok, c] = np.interp(frames[~ok], frames[ok], short[ok, c])
     return out
 
 

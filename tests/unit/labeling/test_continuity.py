@@ -165,3 +165,27 @@ def test_short_ghost_does_not_split_a_walker_into_two_groups():
     assert np.all(walker == walker[0])
     assert grouping.group[4] != walker[0]
     assert grouping.n_evicted == 1
+
+
+def test_body_level_across_a_lone_stretch_is_interpolated_in_time():
+    """A walker's level across the lane, known on frames 0-99 (0 m) and 300-399 (0.3 m).
+
+    On frames 100-299 nothing but a lone marker (no weight) is seen: the level runs
+    linearly from where it was to where it will be, not at the mean of the seconds
+    around (0.15 m everywhere).
+    """
+    from crowdmocap.labeling.naming import _adaptive_centre
+
+    n = 400
+    values = np.zeros((n, 1))
+    values[300:, 0] = 0.3
+    weight = np.zeros((n, 1))
+    weight[:100, 0] = weight[300:, 0] = 2.0  # two markers seen
+    centre = _adaptive_centre(values, weight, [10, 60, 240, n])[:, 0]
+    known_end, known_start = 99 - 10, 300 + 10  # the short window is full of weight
+    np.testing.assert_allclose(centre[:known_end], 0.0, atol=1e-12)
+    np.testing.assert_allclose(centre[known_start:], 0.3, atol=1e-12)
+    assert centre[150] < centre[200] < centre[250]
+    assert abs(centre[200] - 0.15) < 0.02
+    assert centre[120] < 0.05
+    assert centre[280] > 0.25
