@@ -26,13 +26,14 @@ from crowdmocap.reconstruction.lane_fill import (
     fill_neighbours,
     fill_transfer,
     gap_frames,
+    wave_delay,
 )
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["Calibration", "calibrate"]
+__all__ = ["Calibration", "calibrate", "fill_ends_in_turn"]
 
 #: Lengths (s) of the artificial spans; a real gap uses the nearest one.
 SPAN_LENGTHS_S: tuple[float, ...] = (1.0, 2.0, 3.0, 5.0)
@@ -59,6 +60,9 @@ class Calibration:
         Chosen candidate per length.
     n_spans
         Spans measured per length (gaps; ends use twice as many).
+    delay_frames
+        Wave delay (:func:`~crowdmocap.reconstruction.lane_fill.wave_delay`) used by
+        the ``"transfer"`` candidate; pass it to ``fill_transfer(delay=...)``.
     """
 
     lengths_s: tuple[float, ...] = SPAN_LENGTHS_S
@@ -67,6 +71,7 @@ class Calibration:
     gap_choice: tuple[str, ...] = ("lane",) * len(SPAN_LENGTHS_S)
     end_choice: tuple[str, ...] = ("lane",) * len(SPAN_LENGTHS_S)
     n_spans: tuple[int, ...] = (0,) * len(SPAN_LENGTHS_S)
+    delay_frames: int = 0
 
     def choose(self, duration_s: float, *, end: bool = False) -> str:
         """Candidate for a gap (or a trial end) of the given duration."""
@@ -85,6 +90,7 @@ class Calibration:
             "gap_choice": list(self.gap_choice),
             "end_choice": list(self.end_choice),
             "n_spans": list(self.n_spans),
+            "wave_delay_frames": self.delay_frames,
         }
 
 
@@ -156,12 +162,11 @@ def calibrate(
     end_err: dict[str, list[list[FloatArray]]] = {
         c: [[] for _ in SPAN_LENGTHS_S] for c in END_CANDIDATES
     }
-    ones = np.ones(n)
-    all_sums = [WindowSums(ones, np.nan_to_num(s_all[:, j])) for j in range(n_part)]
     own_sums = {
         p: WindowSums(has[:, p].astype(float), np.where(has[:, p], s[:, p], 0.0))
         for p in range(n_part)
     }
+    delay = wave_delay(s_all, length=length, max_lag=4 * velocity_width, smooth=velocity_width)
     gap_bins = {_nearest(g) for g in gap_lengths_s}
     end_bins = {_nearest(g) for g in end_lengths_s}
 
@@ -184,7 +189,7 @@ def calibrate(
             _, s_te, _ = fill_transfer(
                 s_all, p, s[:, p], hp, a, b,
                 length=length, velocity_width=end_width, vmax=vmax, sides=sides,
-                own_sums=s_sums, all_sums=all_sums,
+                own_sums=s_sums, delay=delay,
             )  # fmt: skip
             s_te = np.where(np.isfinite(s_te), s_te, s_hold)
             end_err["transfer"][k].append(_span_max_error(frames, which, s_te, s[:, p], hp))
@@ -232,6 +237,7 @@ def calibrate(
                 vmax=vmax,
                 amax=amax,
                 sums=sums,
+                across="linear",  # only s is measured here
             )
             _, which = gap_frames(a, b)
             _, s_nb, _ = fill_neighbours(s_all, p, s[:, p], a, b, length=length)
@@ -243,7 +249,7 @@ def calibrate(
             _, s_tr, _ = fill_transfer(
                 s_all, p, s[:, p], hp, a, b,
                 length=length, velocity_width=velocity_width, vmax=vmax, amax=amax,
-                own_sums=s_sums, all_sums=all_sums,
+                own_sums=s_sums, delay=delay,
             )  # fmt: skip
             s_tr = np.where(np.isfinite(s_tr), s_tr, s_lane)
             gap_err["transfer"][k].append(_span_max_error(frames, which, s_tr, s[:, p], gp))
@@ -277,4 +283,83 @@ def calibrate(
 
     gap_table, gap_choice, counts = summarise(gap_err, "lane")
     end_table, end_choice, _ = summarise(end_err, "lane")
-    return Calibration(SPAN_LENGTHS_S, gap_table, end_table, gap_choice, end_choice, counts)
+    return Calibration(SPAN_LENGTHS_S, gap_table, end_table, gap_choice, end_choice, counts, delay)
+
+
+def fill_ends_in_turn(
+    s: FloatArray,
+    s_all: FloatArray,
+    has: BoolArray,
+    cal: Calibration,
+    *,
+    frame_rate: float,
+    length: float,
+    end_width: int,
+    vmax: float,
+    min_end_s: float,
+) -> FloatArray:
+    """Bridge every participant's trial ends as calibrated, shortest end first.
+
+    Ends shorter than ``min_end_s`` and ends for which ``cal`` chooses the lane keep
+    ``s_all`` (the lane speed held). The others are bridged from the neighbours
+    (``"neighbours"``, or ``"transfer"``; ``"neighbours"`` for a participant seen
+    for less than ``end_width`` frames), one end after the other from the shortest:
+    every end bridged joins the frames known to the ones after it, and a neighbour
+    known on too little of an end is passed over (``known`` of
+    :func:`~crowdmocap.reconstruction.lane_fill.fill_neighbours`). So two lane
+    neighbours missing together at the start do not each follow the other's rough
+    first pass. One loop over the ends (at most two per participant).
+
+    Parameters
+    ----------
+    s
+        ``(n, n_participants)`` unwrapped ``s`` at frames with data.
+    s_all
+        ``(n, n_participants)`` gap-free ``s`` (interior gaps bridged already).
+    has
+        ``(n, n_participants)`` frames with data.
+    cal
+        The calibration (its end choices and wave delay).
+    frame_rate, length
+        Frame rate and lane length.
+    end_width, vmax
+        Velocity window (frames) and largest speed (metres per frame) at the ends.
+    min_end_s
+        Shorter ends keep ``s_all``.
+
+    Returns
+    -------
+    FloatArray
+        A copy of ``s_all`` with the ends bridged.
+    """
+    n, n_part = s.shape
+    out = np.array(s_all, dtype=np.float64, copy=True)
+    known = np.array(has, dtype=bool, copy=True)
+    ends: list[tuple[int, int, int, int, str, str]] = []
+    for p in range(n_part):
+        idx = np.flatnonzero(has[:, p])
+        if idx.size == 0:
+            continue
+        brief = (idx[-1] - idx[0]) < end_width
+        for lo, hi, sides in ((-1, int(idx[0]), "after"), (int(idx[-1]), n, "before")):
+            frames = hi - lo - 1
+            choice = "neighbours" if brief else cal.choose(frames / frame_rate, end=True)
+            if frames / frame_rate < min_end_s or choice == "lane":
+                known[lo + 1 : hi, p] = True
+            else:
+                ends.append((frames, p, lo, hi, sides, choice))
+    for _, p, lo, hi, sides, choice in sorted(ends):
+        a, b = np.array([lo]), np.array([hi])
+        if choice == "transfer":
+            frames, s_fill, ok = fill_transfer(
+                out, p, s[:, p], has[:, p], a, b,
+                length=length, velocity_width=end_width, vmax=vmax, sides=sides,
+                delay=cal.delay_frames, known=known,
+            )  # fmt: skip
+        else:
+            frames, s_fill, ok = fill_neighbours(
+                out, p, s[:, p], a, b, length=length, sides=sides, known=known
+            )
+        out[frames[ok], p] = s_fill[ok]
+        known[frames[ok], p] = True
+    return out
