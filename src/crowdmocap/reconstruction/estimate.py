@@ -16,7 +16,9 @@ eq. 6-8 for gaps over ``long_gap_s``.
    ``outlier_tolerance=0`` turns this off;
 3. at every frame with at least one marker, the best combination of the
    marker-implied centres, with weights measured on the trial (1 marker suffices;
-   4 markers give exactly their mean);
+   4 markers give exactly their mean); where only some markers are seen, the error
+   of their combination measured at the nearby frames where they are seen with
+   others (the gait's shoulder yaw) is removed (:func:`.anchor_centres`);
 4. gaps bridged in lane coordinates: cubic Hermite in ``s`` with boundary velocities,
    ``d`` and ``z`` between boundary levels with the sway relaxing;
 5. long gaps and the trial ends bridged by lane interpolation or by the neighbours,
@@ -57,10 +59,15 @@ from crowdmocap.reconstruction.lane_fill import (
     unwrap_along_lane,
 )
 from crowdmocap.reconstruction.lone_runs import reread_lone_runs
-from crowdmocap.reconstruction.marker_centres import combine_centres, subset_weights
+from crowdmocap.reconstruction.marker_centres import (
+    anchor_centres,
+    combine_centres,
+    subset_weights,
+)
 from crowdmocap.reconstruction.options import EstimationOptions
 from crowdmocap.reconstruction.orientation import (
     estimate_orientation,
+    place_corrected,
     rotate_z,
     rough_centre,
     shoulder_corrected,
@@ -104,6 +111,9 @@ ISLAND_SPREAD = 0.1
 ISLAND_ACROSS = 1.6
 #: Default method: height difference (m) from the bridge that alone rejects a lone island.
 ISLAND_HEIGHT = 0.05
+#: Default method: half-window (s) of the line fitted to the anchors of a few-marker
+#: run at either side (:func:`.anchor_centres`).
+ANCHOR_HOLD_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -260,6 +270,15 @@ def estimate_trajectories_with_report(
             alpha, positions, marker_set.markers, frame_rate=marker_set.frame_rate,
             windows_s=(w, 3.0 * w),
         )  # fmt: skip
+    if (
+        method == "default"
+        and options.orientation == "lane"
+        and options.place_window_m > 0
+        and lane.kind == "oval"
+    ):
+        alpha = place_corrected(
+            alpha, positions, marker_set.markers, lane, rough, window_m=options.place_window_m
+        )
     if options.orientation == "velocity":
         alpha = _velocity_alpha(marker_set, lane, options, alpha, sign)
     checks: dict[str, int] = {}
@@ -400,6 +419,13 @@ def _estimate_default(
         checks["lone_relabeled_samples"] = n_lone
         if n_lone:
             centre = combine_centres(centres, visible, horizontal, vertical)
+    if options.anchor_decay_s > 0:
+        centre = anchor_centres(
+            centres, visible, centre, horizontal, alpha,
+            decay=options.anchor_decay_s * fr,
+            baseline=max(1, round(options.anchor_baseline_s * fr)),
+            hold=max(2, round(ANCHOR_HOLD_S * fr)),
+        )  # fmt: skip
     has: NDArray[np.bool_] = np.asarray(visible.any(axis=2), dtype=bool)
     centre = _smooth(centre, visible.sum(axis=2), round(options.smooth_s * fr / 2))
     s, d, z = _lane_series(lane, centre, has, fr)

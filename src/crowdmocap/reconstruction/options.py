@@ -74,6 +74,20 @@ class EstimationOptions:
         over this half-window in seconds (then three times it where the shoulders
         are seen too rarely); corrects an oval found with straights that do not
         follow the walked path. 0 turns it off.
+    place_window_m
+        Default method with ``"lane"`` orientation on an oval lane: the lane direction
+        is then turned by the heading error that everyone's shoulders show at the
+        same place along the lane, averaged over this length in metres
+        (:func:`~crowdmocap.reconstruction.orientation.place_corrected`); corrects
+        where the participant's own shoulders are not seen. 0 turns it off.
+    anchor_decay_s
+        Default method: where only some markers are seen, their combination is
+        corrected along the walking direction by its error measured where they are
+        seen with others (:func:`~crowdmocap.reconstruction.marker_centres.anchor_centres`);
+        the correction interpolated from the nearest such frames relaxes with this
+        time constant (seconds) towards its local mean. 0 turns it off.
+    anchor_baseline_s
+        Default method: half-window (seconds) of that local mean.
     calibrate
         Default method: choose between lane interpolation and neighbours by hiding
         artificial gaps of well-measured stretches (self-calibration). False: lane
@@ -113,6 +127,9 @@ class EstimationOptions:
     max_acceleration: float = 0.5
     stop_speed: float = 0.1
     shoulder_window_s: float = 2.0
+    place_window_m: float = 1.75
+    anchor_decay_s: float = 1.0
+    anchor_baseline_s: float = 2.0
     calibrate: bool = True
     max_window_s: float = 4.5
     outlier_tolerance: float = 0.05
@@ -164,6 +181,20 @@ class EstimationOptions:
             raise ConfigError(
                 f"Expected shoulder_window_s >= 0, but got {self.shoulder_window_s!r}.",
                 hint="use 0 to keep the plain lane direction",
+            )
+        if not self.place_window_m >= 0:
+            raise ConfigError(
+                f"Expected place_window_m >= 0, but got {self.place_window_m!r}.",
+                hint="use 0 to keep the lane direction as the shoulders of each correct it",
+            )
+        if not self.anchor_decay_s >= 0:
+            raise ConfigError(
+                f"Expected anchor_decay_s >= 0, but got {self.anchor_decay_s!r}.",
+                hint="use 0 to keep the plain combination of the markers seen",
+            )
+        if not self.anchor_baseline_s > 0:
+            raise ConfigError(
+                f"Expected anchor_baseline_s > 0, but got {self.anchor_baseline_s!r}."
             )
         if self.min_samples_factor < 1:
             raise ConfigError(

@@ -6,6 +6,11 @@ position (section 3.3); the sign, i.e. whether the participant walks towards
 increasing or decreasing ``s``, comes from the participant's motion along the lane.
 For lanes where that is poor, ``"velocity"`` takes the direction of the horizontal
 velocity (and the lane direction while the participant stands).
+
+On an oval the fitted lane can be off the walked path by a degree or more near the
+ends of the straights; the shoulders (``L``, ``R``) measure the heading, per
+participant over a few seconds (:func:`shoulder_corrected`) and pooled over everyone
+by place along the lane (:func:`place_corrected`).
 """
 
 from __future__ import annotations
@@ -18,7 +23,14 @@ from crowdmocap.reconstruction._windows import WindowSums
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["estimate_orientation", "rotate_z", "rough_centre", "walking_sign"]
+__all__ = [
+    "estimate_orientation",
+    "place_corrected",
+    "rotate_z",
+    "rough_centre",
+    "shoulder_corrected",
+    "walking_sign",
+]
 
 
 def rotate_z(alpha: FloatArray, vectors: FloatArray) -> FloatArray:
@@ -225,3 +237,84 @@ def shoulder_corrected(
     # out, so that a lane that fits the walked path is used as it is.
     local = np.sign(local) * np.maximum(np.abs(local) - deadband, 0.0)
     return np.asarray(alpha + np.where(done, local, 0.0))
+
+
+def place_corrected(
+    alpha: FloatArray,
+    positions: FloatArray,
+    markers: tuple[str, ...],
+    lane: Lane,
+    centre: FloatArray,
+    *,
+    window_m: float = 1.75,
+    bin_m: float = 0.25,
+    min_frames: int = 50,
+    max_turn: float = np.radians(30.0),
+) -> FloatArray:
+    """Turn the orientation by the heading error everyone's shoulders show at each place.
+
+    A lane fitted with slightly wrong straights or ends is off the walked path by the
+    same angle for everybody at the same place along it. Where both shoulders are
+    seen, the heading (perpendicular of ``L - R``) minus ``alpha`` minus the
+    participant's median difference (their own heading offset, which the skeleton
+    holds) is pooled over participants by lane position ``s`` in bins of ``bin_m``,
+    averaged over ``window_m`` along the lane (which also averages out the gait's
+    yaw), and added to ``alpha`` at every frame, also where the participant's own
+    shoulders are not seen (a left shoulder seen alone for seconds).
+
+    Parameters
+    ----------
+    alpha
+        ``(n_frames, n_participants)`` orientation in radians.
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    markers
+        Marker names; without both ``"L"`` and ``"R"`` ``alpha`` is returned unchanged.
+    lane
+        The lane.
+    centre
+        ``(n_frames, n_participants, 3)`` rough positions (for ``s``), NaN where unknown.
+    window_m
+        Length along the lane (m) of the pooled average.
+    bin_m
+        Bin length (m) of the lane positions.
+    min_frames
+        Shoulder measurements a window needs; fewer give no turn there.
+    max_turn
+        Differences from the participant's median larger than this (radians, a
+        wrongly labeled shoulder) are left out.
+
+    Returns
+    -------
+    ``(n_frames, n_participants)`` radians.
+    """
+    if "L" not in markers or "R" not in markers:
+        return alpha
+    across = positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
+    s, _ = lane.to_lane(centre[..., :2])
+    seen = np.isfinite(across).all(axis=-1) & np.isfinite(alpha) & np.isfinite(s)
+    if not seen.any():
+        return alpha
+    measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 degrees
+    diff = np.angle(np.exp(1j * (measured - np.where(seen, alpha, 0.0))))
+    have = seen.any(axis=0)
+    own = np.zeros(alpha.shape[1])
+    own[have] = np.nanmedian(np.where(seen, diff, np.nan)[:, have], axis=0)
+    diff = np.angle(np.exp(1j * (diff - own)))
+    seen &= np.abs(diff) <= max_turn
+    n_bins = max(4, round(lane.length / bin_m))
+    position = np.where(np.isfinite(s), s, 0.0) / lane.length * n_bins
+    bins = np.clip(position.astype(np.int64), 0, n_bins - 1)
+    count = np.bincount(bins[seen], minlength=n_bins).astype(np.float64)
+    total = np.bincount(bins[seen], weights=diff[seen], minlength=n_bins)
+    half = min(max(0, int(window_m / (2 * bin_m))), (n_bins - 1) // 2)
+    shifts = range(-half, half + 1)
+    count = np.sum([np.roll(count, k) for k in shifts], axis=0)
+    total = np.sum([np.roll(total, k) for k in shifts], axis=0)
+    turn = np.where(count >= min_frames, total / np.maximum(count, 1.0), 0.0)
+    # Linear between bin centres, around the lane.
+    x = position - 0.5
+    lo = np.floor(x).astype(np.int64)
+    frac = x - lo
+    local = (1.0 - frac) * turn[lo % n_bins] + frac * turn[(lo + 1) % n_bins]
+    return np.asarray(alpha + np.where(np.isfinite(s), local, 0.0))
