@@ -48,7 +48,7 @@ from crowdmocap.data import (
 from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import Lane
 from crowdmocap.reconstruction._windows import WindowSums
-from crowdmocap.reconstruction.calibration import Calibration, calibrate
+from crowdmocap.reconstruction.calibration import Calibration, calibrate, fill_ends_in_turn
 from crowdmocap.reconstruction.lane_fill import (
     extend_ends,
     fill_lane,
@@ -611,7 +611,7 @@ def _second_pass(
     widths: tuple[int, int, float, float],
 ) -> FloatArray:
     """Replace long gaps and trial ends by the neighbours where calibration says so."""
-    n, n_part = s.shape
+    n_part = s.shape[1]
     s2 = s1.copy()
     for p in range(n_part):
         a, b = gaps[p]
@@ -624,6 +624,7 @@ def _second_pass(
             _, st, ok_t = fill_transfer(
                 s1, p, s[:, p], has[:, p], au, bu,
                 length=length, velocity_width=widths[0], vmax=widths[2], amax=widths[3],
+                delay=cal.delay_frames,
             )  # fmt: skip
             _, which = gap_frames(au, bu)
             picked = choice[use][which]
@@ -632,27 +633,10 @@ def _second_pass(
             ok = np.where(picked == "transfer", ok_t, ok)
             s2[frames[ok], p] = sf[ok]
             source[frames[ok], p] = SOURCE_NEIGHBOURS
-        idx = np.flatnonzero(has[:, p])
-        if idx.size == 0:
-            continue
-        # Seen too briefly to measure a speed: hold the place between the neighbours.
-        brief = (idx[-1] - idx[0]) < widths[1]
-        for lo, hi, sides in ((-1, idx[0], "after"), (idx[-1], n, "before")):
-            if (hi - lo - 1) / fr < MIN_END_S:
-                continue
-            end_choice = "neighbours" if brief else cal.choose((hi - lo - 1) / fr, end=True)
-            if end_choice == "lane":
-                continue
-            ends = np.array([lo]), np.array([hi])
-            if end_choice == "transfer":
-                frames, sf, ok = fill_transfer(
-                    s1, p, s[:, p], has[:, p], *ends,
-                    length=length, velocity_width=widths[1], vmax=widths[2], sides=sides,
-                )  # fmt: skip
-            else:
-                frames, sf, ok = fill_neighbours(s1, p, s[:, p], *ends, length=length, sides=sides)
-            s2[frames[ok], p] = sf[ok]
-    return s2
+    return fill_ends_in_turn(
+        s, s2, has, cal, frame_rate=fr, length=length, end_width=widths[1], vmax=widths[2],
+        min_end_s=MIN_END_S,
+    )  # fmt: skip
 
 
 def _estimate_paper(

@@ -4,10 +4,12 @@ Where a participant is seen through one marker only (the others occluded), the
 checks of :mod:`.outliers` have nothing to compare it with: no other marker is seen
 together, and the track around it is a gap. A wrongly named marker there (the left
 shoulder named ``N``, say) implies a centre 0.3 m across the lane and drags the gap
-filling with it. Across the lane people keep their level over seconds, so the level
-``d`` of the participant's centre where two or more markers are seen, a few seconds
-around such a *lone run*, tells which marker it is: the run is re-read as the marker
-whose implied level agrees with it.
+filling with it. Across the lane people change their level slowly, so the level
+``d`` of the participant's centre where two or more markers are seen just before and
+just after such a *lone run*, interpolated in time across it, tells which marker it
+is: the run is re-read as the marker whose implied level agrees with it. (A mean
+level over the seconds around does not do: real walkers drift 0.3 m across the lane
+in a few seconds, and correct markers were re-read.)
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ def reread_lone_runs(
     lane
         The lane.
     half
-        Frames each side of a run searched for the reference level.
+        Frames each side of a run that must hold ``min_reference`` trusted frames.
     min_reference
         Frames with two or more markers the reference needs.
     tolerance
@@ -99,31 +101,36 @@ def reread_lone_runs(
     _, d_centre = lane.to_lane(centre[..., :2])
     trusted = (count >= 2) & np.isfinite(d_centre)
     weight = np.concatenate((np.zeros((1, n_part)), np.cumsum(trusted, axis=0)))
-    level = np.concatenate(
-        (np.zeros((1, n_part)), np.cumsum(np.where(trusted, d_centre, 0.0), axis=0))
-    )
     part = first // n
     lo = np.clip(first % n - half, 0, n)
     hi = np.clip((stop - 1) % n + 1 + half, 0, n)
     ref_count = weight[hi, part] - weight[lo, part]
-    ref = (level[hi, part] - level[lo, part]) / np.maximum(ref_count, 1.0)
-    # Every lone frame read as each marker.
+    # Every lone frame read as each marker, and the level it is compared with: the
+    # trusted level interpolated in time (per participant).
     rows = np.flatnonzero(run_id >= 0)
     p, t = rows // n, rows % n
+    ref_frame = np.zeros(rows.size)
+    frames = np.arange(n)
+    for q in np.unique(p).tolist():
+        ok = trusted[:, q]
+        if ok.any():
+            at = p == q
+            ref_frame[at] = np.interp(t[at], frames[ok], d_centre[ok, q])
     m = lone_marker.ravel()[rows]
     measured = positions[t, p, m]  # (k, 3)
     implied = measured[:, None, :] - rotate_z(alpha[t, p][:, None], offsets[p])  # (k, M, 3)
     _, d_read = lane.to_lane(implied[..., :2])
     ids = run_id[rows]
     n_runs = first.size
-    frames = np.bincount(ids, minlength=n_runs).astype(np.float64)
+    frames_seen = np.bincount(ids, minlength=n_runs).astype(np.float64)
     mean = (
         np.stack(
             [np.bincount(ids, weights=d_read[:, k], minlength=n_runs) for k in range(n_mark)],
             axis=1,
         )
-        / np.maximum(frames, 1.0)[:, None]
+        / np.maximum(frames_seen, 1.0)[:, None]
     )
+    ref = np.bincount(ids, weights=ref_frame, minlength=n_runs) / np.maximum(frames_seen, 1.0)
     dev = np.abs(mean - ref[:, None])
     own = lone_marker.ravel()[first]
     best = np.argmin(dev, axis=1)
