@@ -19,15 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.reconstruction._windows import WindowSums
-from crowdmocap.reconstruction.lane_fill import (
-    _slope_left,
-    _slope_right,
-    fill_lane,
-    fill_neighbours,
-    fill_transfer,
-    gap_frames,
-    wave_delay,
-)
+from crowdmocap.reconstruction.gaps import gap_frames
+from crowdmocap.reconstruction.lane_fill import _slope_left, _slope_right, fill_lane
+from crowdmocap.reconstruction.neighbour_fill import fill_neighbours, fill_transfer, wave_delay
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -61,7 +55,7 @@ class Calibration:
     n_spans
         Spans measured per length (gaps; ends use twice as many).
     delay_frames
-        Wave delay (:func:`~crowdmocap.reconstruction.lane_fill.wave_delay`) used by
+        Wave delay (:func:`~crowdmocap.reconstruction.neighbour_fill.wave_delay`) used by
         the ``"transfer"`` candidate; pass it to ``fill_transfer(delay=...)``.
     """
 
@@ -306,7 +300,7 @@ def fill_ends_in_turn(
     for less than ``end_width`` frames), one end after the other from the shortest:
     every end bridged joins the frames known to the ones after it, and a neighbour
     known on too little of an end is passed over (``known`` of
-    :func:`~crowdmocap.reconstruction.lane_fill.fill_neighbours`). So two lane
+    :func:`~crowdmocap.reconstruction.neighbour_fill.fill_neighbours`). So two lane
     neighbours missing together at the start do not each follow the other's rough
     first pass. One loop over the ends (at most two per participant).
 

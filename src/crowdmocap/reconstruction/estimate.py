@@ -49,21 +49,15 @@ from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import Lane
 from crowdmocap.reconstruction._windows import WindowSums
 from crowdmocap.reconstruction.calibration import Calibration, calibrate, fill_ends_in_turn
-from crowdmocap.reconstruction.lane_fill import (
-    extend_ends,
-    fill_lane,
-    fill_neighbours,
-    fill_transfer,
-    find_gaps,
-    gap_frames,
-    unwrap_along_lane,
-)
+from crowdmocap.reconstruction.gaps import find_gaps, gap_frames
+from crowdmocap.reconstruction.lane_fill import extend_ends, fill_lane, unwrap_along_lane
 from crowdmocap.reconstruction.lone_runs import reread_lone_runs
 from crowdmocap.reconstruction.marker_centres import (
     anchor_centres,
     combine_centres,
     subset_weights,
 )
+from crowdmocap.reconstruction.neighbour_fill import fill_neighbours, fill_transfer
 from crowdmocap.reconstruction.options import EstimationOptions
 from crowdmocap.reconstruction.orientation import (
     estimate_orientation,

@@ -3,9 +3,9 @@
 import numpy as np
 
 from crowdmocap.reconstruction.calibration import Calibration, calibrate, fill_ends_in_turn
-from crowdmocap.reconstruction.lane_fill import fill_neighbours
+from crowdmocap.reconstruction.neighbour_fill import fill_neighbours
 
-from .test_lane_fill import FR, _wave_scene
+from .test_neighbour_fill import FR, _wave_scene
 
 
 def _calibrate(s_all: np.ndarray, length: float) -> Calibration:
