@@ -19,13 +19,17 @@ from scipy.optimize import linear_sum_assignment
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import min_weight_full_bipartite_matching
 
+from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray, circular_difference
+from crowdmocap.labeling.continuity import continuation_pairs
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, alive_table, order_crossings
 
 __all__ = [
+    "ContinuityLinks",
     "LinkCandidates",
     "Linking",
+    "continuity_links",
     "estimate_participant_count",
     "link_across_common_gaps",
     "link_groups",
@@ -53,6 +57,62 @@ class LinkCandidates:
 
 
 @dataclass(frozen=True)
+class ContinuityLinks:
+    """Track pairs joined by a marker that resumes where it was heading.
+
+    Parameters
+    ----------
+    before, after
+        ``(n,)`` track indices (``after`` starts and ends later).
+    distance
+        ``(n,)`` how far apart the marker's two extrapolated ends meet, in metres.
+    """
+
+    before: IntArray
+    after: IntArray
+    distance: FloatArray
+
+
+def continuity_links(
+    capture: Capture,
+    group: IntArray,
+    tracks: GroupTracks,
+    keep: IntArray,
+    options: LabelingOptions,
+) -> ContinuityLinks:
+    """Track pairs of :func:`~crowdmocap.labeling.continuity.continuation_pairs`.
+
+    A fragment of one track continuing a fragment of another joins them even where
+    the two tracks overlap (a ghost of one lingering while the other starts), which
+    the centre comparison of an overlapping link would refuse.
+    """
+    kept = np.zeros(max(tracks.n_groups, 1), dtype=bool)
+    kept[keep] = True
+    frags = np.flatnonzero((group >= 0) & kept[np.maximum(group, 0)])
+    previous, distance = continuation_pairs(
+        capture,
+        frags,
+        max_gap_s=options.name_continuity_gap_s,
+        max_distance_m=options.name_continuity_distance_m,
+    )
+    has = np.flatnonzero(previous >= 0)
+    before = group[frags[previous[has]]]
+    after = group[frags[has]]
+    ok = (
+        (before != after)
+        & (tracks.start[after] > tracks.start[before])
+        & (tracks.stop[after] > tracks.stop[before])
+    )
+    before, after, distance = before[ok], after[ok], distance[has][ok]
+    # One pair per track pair: the closest.
+    order = np.lexsort((distance, after, before))
+    before, after, distance = before[order], after[order], distance[order]
+    first = np.ones(before.size, dtype=bool)
+    first[1:] = (before[1:] != before[:-1]) | (after[1:] != after[:-1])
+    return ContinuityLinks(before[first], after[first], distance[first])
+
+
+@dataclass(frozen=True)
 class Linking:
     """Tracks linked into chains.
 
@@ -76,6 +136,11 @@ class Linking:
     links: FloatArray
     candidates: LinkCandidates
     no_link_cost: float
+
+
+#: Largest share of an overlapping link's common frames that may show more markers
+#: than one body wears.
+MAX_CROWDED_OVERLAP = 0.25
 
 
 def _candidate_pairs(
@@ -127,8 +192,12 @@ def score_candidates(
     options: LabelingOptions,
     *,
     gate_scale: float = 1.0,
+    continuity: ContinuityLinks | None = None,
 ) -> LinkCandidates:
-    """Score every plausible link between the tracks ``keep``."""
+    """Score every plausible link between the tracks ``keep``.
+
+    A pair in ``continuity`` costs at most its marker's resume distance.
+    """
     a, b = _candidate_pairs(tracks, keep, frame_rate, options)
     period = tracks.period
     end_a = tracks.stop[a] - 1
@@ -173,11 +242,37 @@ def score_candidates(
         f0, f1 = int(start_b[k]), int(end_a[k]) + 1
         ra = tracks.offset[ga] + np.arange(f0, f1) - tracks.start[ga]
         rb = tracks.offset[gb] + np.arange(f0, f1) - tracks.start[gb]
-        if np.any(tracks.count[ra] + tracks.count[rb] > options.max_markers):
+        # More markers at once than a body has on most of the overlap: two people (on
+        # a few frames only: a ghost moving with one of the two).
+        crowded = tracks.count[ra] + tracks.count[rb] > options.max_markers
+        if crowded.mean() > MAX_CROWDED_OVERLAP:
             continue
         diff = np.abs(circular_difference(tracks.s[ra], tracks.s[rb], period))
         if diff.max() < options.group_max_distance_m * gate_scale:
             cost[k] = float(diff.mean())
+    if continuity is not None and continuity.before.size:
+        # Pairs already scored take the lower cost; the others join the candidates.
+        n = tracks.n_groups
+        key = a * n + b
+        ckey = continuity.before * n + continuity.after
+        pos = np.searchsorted(np.sort(key), ckey)
+        sorter = np.argsort(key)
+        found = np.zeros(ckey.size, dtype=bool)
+        if key.size:
+            pos = np.minimum(pos, key.size - 1)
+            found = key[sorter[pos]] == ckey
+            at = sorter[pos[found]]
+            cost[at] = np.fmin(cost[at], continuity.distance[found])
+        nb, na = continuity.after[~found], continuity.before[~found]
+        a = np.concatenate((a, na))
+        b = np.concatenate((b, nb))
+        cost = np.concatenate((cost, continuity.distance[~found]))
+        end_a = np.concatenate((end_a, tracks.stop[na] - 1))
+        start_b = np.concatenate((start_b, tracks.start[nb]))
+        gap_s = np.concatenate((gap_s, (tracks.start[nb] - tracks.stop[na]) / frame_rate))
+        s_end = np.concatenate((s_end, tracks.s_at(na, tracks.stop[na] - 1)))
+        s_start = np.concatenate((s_start, tracks.s_at(nb, tracks.start[nb])))
+        gate = np.concatenate((gate, np.full(na.size, np.inf)))
     ok = np.isfinite(cost) & (cost <= gate)
     a, b, cost, gap_s, end_a, start_b, s_end, s_start = (
         x[ok] for x in (a, b, cost, gap_s, end_a, start_b, s_end, s_start)
@@ -226,6 +321,7 @@ def link_groups(
     gate_scale: float = 1.0,
     forced: tuple[tuple[int, int], ...] = (),
     forbidden: tuple[tuple[int, int], ...] = (),
+    continuity: ContinuityLinks | None = None,
 ) -> Linking:
     """Link the tracks ``keep`` into chains by a global assignment.
 
@@ -247,6 +343,8 @@ def link_groups(
         Widen (>1) or narrow the link gates.
     forced, forbidden
         Track pairs that must (must not) end in the same chain.
+    continuity
+        Track pairs joined by a resuming marker (:func:`continuity_links`).
 
     Returns
     -------
@@ -254,7 +352,9 @@ def link_groups(
         Chains of tracks and the links taken, with their costs and runner-ups.
     """
     cost0 = options.link_no_link_cost_m if no_link_cost is None else no_link_cost
-    cand = score_candidates(tracks, keep, flow, frame_rate, options, gate_scale=gate_scale)
+    cand = score_candidates(
+        tracks, keep, flow, frame_rate, options, gate_scale=gate_scale, continuity=continuity
+    )
     n = tracks.n_groups
     chosen = _match(n, cand.before, cand.after, cand.cost, cost0)
     nxt = np.full(n, -1, dtype=np.int64)

@@ -132,8 +132,8 @@ class LabelingOptions:
     group_max_span_m: float = 0.6
     group_rigid_std_m: float = 0.05
     group_sample_rate_hz: float = 40.0
-    group_evict_max_s: float = 0.5
-    group_evict_max_share: float = 0.1
+    group_evict_max_s: float = 1.0
+    group_evict_max_share: float = 0.25
     max_markers: int = 4
     track_min_duration_s: float = 0.25
     link_predictor: str = "flow"

@@ -32,6 +32,7 @@ from crowdmocap.labeling.ghosts import (
 )
 from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
 from crowdmocap.labeling.linking import (
+    continuity_links,
     estimate_participant_count,
     link_across_common_gaps,
     link_groups,
@@ -193,6 +194,7 @@ def label_capture(
         return tuple(out)
 
     # Linking: one global assignment (optionally re-run with wider gates, see options).
+    continuity = continuity_links(cap, group, tracks, keep, options)
     linking = link_groups(
         tracks,
         keep,
@@ -200,6 +202,7 @@ def label_capture(
         rate,
         options,
         forbidden=track_pairs(forbid),
+        continuity=continuity,
     )
     # Nobody seen for a while: the chains on both sides are linked in single-file order.
     linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
@@ -228,6 +231,7 @@ def label_capture(
             no_link_cost=options.link_no_link_cost_m * scale,
             gate_scale=scale,
             forbidden=track_pairs(forbid),
+            continuity=continuity,
         )
         linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
     chain = linking.chain

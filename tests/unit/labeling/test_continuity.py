@@ -19,8 +19,8 @@ from crowdmocap.data import STATUS_LABELED, Capture
 from crowdmocap.geometry.lane import CircleLane, OvalLane
 from crowdmocap.labeling import label_capture
 from crowdmocap.labeling._tables import SampleTable
+from crowdmocap.labeling.continuity import continuations
 from crowdmocap.labeling.grouping import group_fragments
-from crowdmocap.labeling.naming import continuations
 from crowdmocap.labeling.options import LabelingOptions
 
 from ._scenes import bodies
@@ -189,3 +189,41 @@ def test_body_level_across_a_lone_stretch_is_interpolated_in_time():
     assert abs(centre[200] - 0.15) < 0.02
     assert centre[120] < 0.05
     assert centre[280] > 0.25
+
+
+def test_a_resuming_marker_links_two_tracks_that_a_ghost_made_overlap():
+    """Track A: a walker's L on frames 0-99 and a ghost left where L was at frame 90,
+    static, until frame 130. Track B: the same L again from frame 105.
+
+    The tracks overlap on 105-130 with their centres 0.3 m apart (the ghost against
+    the walker), so the overlapping link is refused; the L resuming 5 frames after it
+    was lost links A to B at the cost of its resume distance.
+    """
+    from crowdmocap.labeling.linking import continuity_links, score_candidates
+    from crowdmocap.labeling.tracks import build_flow_field, build_group_tracks
+
+    lane = CircleLane(2.0)
+    n = 300
+    s = 1.0 + np.arange(n) / RATE  # 1 m/s along the lane
+    xy = lane.from_lane(s, np.zeros(n))
+    dense = np.full((n, 3, 3), np.nan)
+    dense[:100, 0, :2], dense[:100, 0, 2] = xy[:100], 1.4
+    dense[90:131, 1, :2], dense[90:131, 1, 2] = xy[90], 1.45  # the ghost, static
+    dense[105:, 2, :2], dense[105:, 2, 2] = xy[105:], 1.4
+    cap = _capture(dense)
+    table = SampleTable.build(cap, lane)
+    group = np.array([0, 0, 1])
+    tracks = build_group_tracks(cap, table, group, 2)
+    keep = np.array([0, 1])
+    options = LabelingOptions()
+    links = continuity_links(cap, group, tracks, keep, options)
+    assert links.before.tolist() == [0]
+    assert links.after.tolist() == [1]
+    assert links.distance[0] < 0.01
+    flow = build_flow_field(table, np.arange(cap.n_samples), RATE, n)
+    plain = score_candidates(tracks, keep, flow, RATE, options)
+    assert not np.any((plain.before == 0) & (plain.after == 1))
+    joined = score_candidates(tracks, keep, flow, RATE, options, continuity=links)
+    pick = (joined.before == 0) & (joined.after == 1)
+    assert pick.sum() == 1
+    assert joined.cost[pick][0] == pytest.approx(links.distance[0])
