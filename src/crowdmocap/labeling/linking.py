@@ -4,9 +4,10 @@ The paper bridges gaps shorter than 2 s by linear extrapolation along the lane a
 what is left by hand. Here every plausible link (a group's end to a later group's start,
 or a short overlap) is scored at once and a global assignment (sparse min-cost bipartite
 matching) picks the links: a group end takes at most one successor and a group start at
-most one predecessor. Gaps are bridged by following the crowd's velocity field (or, with
-``link_predictor="linear"``, by the paper's linear extrapolation); a link that would
-make a walker pass a neighbour in single file costs extra.
+most one predecessor. A gap is bridged by following the crowd's velocity field or by
+the group's own velocity (the paper's linear extrapolation), whichever fits the link
+better (``link_predictor="either"``; ``"flow"`` or ``"linear"`` for one of them); a
+link that would make a walker pass a neighbour in single file costs extra.
 """
 
 from __future__ import annotations
@@ -151,7 +152,7 @@ def _candidate_pairs(
     order = np.argsort(start, kind="stable")
     sorted_start = start[order]
     lo = np.searchsorted(sorted_start, stop - round(options.link_overlap_s * frame_rate))
-    # The paper bridges gaps under link_max_gap_s only; the flow predictor goes further.
+    # The paper bridges gaps under link_max_gap_s only; the flow predictors go further.
     longest = (
         options.link_max_gap_s if options.link_predictor == "linear" else options.link_search_gap_s
     )
@@ -221,21 +222,27 @@ def score_candidates(
     ig = np.flatnonzero(gapped)
     t_end = end_a[ig] / frame_rate
     t_start = start_b[ig] / frame_rate
-    if options.link_predictor == "flow":
-        forward = flow.advect(s_end[ig], t_end, t_start)
-        backward = flow.advect(s_start[ig], t_start, t_end)
-    else:
+
+    def mismatch(forward: FloatArray, backward: FloatArray) -> FloatArray:
+        return 0.5 * (
+            np.abs(circular_difference(forward, s_start[ig], period))
+            + np.abs(circular_difference(backward, s_end[ig], period))
+        )
+
+    if options.link_predictor != "linear":
+        cost[ig] = mismatch(
+            flow.advect(s_end[ig], t_end, t_start), flow.advect(s_start[ig], t_start, t_end)
+        )
+    if options.link_predictor != "flow":
+        # The group's own velocity at its end and at the other's start (the paper).
         va = tracks.end_velocity(a[ig], frame_rate, at_end=True)
         vb = tracks.end_velocity(b[ig], frame_rate, at_end=False)
         va = np.where(np.isfinite(va), va, np.nan_to_num(vb))
         vb = np.where(np.isfinite(vb), vb, np.nan_to_num(va))
-        forward = s_end[ig] + va * (t_start - t_end)
-        backward = s_start[ig] - vb * (t_start - t_end)
-    mismatch = 0.5 * (
-        np.abs(circular_difference(forward, s_start[ig], period))
-        + np.abs(circular_difference(backward, s_end[ig], period))
-    )
-    cost[ig] = mismatch
+        own = mismatch(s_end[ig] + va * (t_start - t_end), s_start[ig] - vb * (t_start - t_end))
+        # "either": walkers hidden together at the front of a jam stand while the flow
+        # around them moves; whichever prediction fits the link better counts.
+        cost[ig] = np.fmin(cost[ig], own)
     # Overlapping candidates: compare the centres while both are seen.
     for k in np.flatnonzero(~gapped).tolist():
         ga, gb = int(a[k]), int(b[k])

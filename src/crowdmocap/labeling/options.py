@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from crowdmocap.errors import ConfigError
 
 GHOST_RULES = ("comotion", "duration")
-LINK_PREDICTORS = ("flow", "linear")
+LINK_PREDICTORS = ("either", "flow", "linear")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,11 +48,13 @@ class LabelingOptions:
         Shortest group used to build participant tracks (shorter ones are assigned
         afterwards, marker by marker).
     link_predictor
-        ``"flow"`` (default: a gap is bridged by following the crowd's local velocity
-        along the lane) or ``"linear"`` (the paper: the group's own velocity).
+        ``"either"`` (default: a gap is bridged by following the crowd's local velocity
+        along the lane or by the group's own velocity, whichever fits the link
+        better), ``"flow"`` (the crowd's velocity only) or ``"linear"`` (the paper: the
+        group's own velocity, gaps up to ``link_max_gap_s``).
     link_search_gap_s
-        Longest gap considered by the global assignment with the flow predictor, in
-        seconds (a participant may be gone for 5 s).
+        Longest gap considered by the global assignment with the ``"either"`` and
+        ``"flow"`` predictors, in seconds (a participant may be hidden for 7 s).
     link_overlap_s
         Longest time two groups of one participant may overlap and still be linked.
     link_gate_m
@@ -136,7 +138,7 @@ class LabelingOptions:
     group_evict_max_share: float = 0.25
     max_markers: int = 4
     track_min_duration_s: float = 0.25
-    link_predictor: str = "flow"
+    link_predictor: str = "either"
     link_search_gap_s: float = 10.0
     link_overlap_s: float = 1.0
     link_gate_m: float = 0.3

@@ -69,3 +69,40 @@ def test_link_decisions_report_cost_and_runner_up(rng):
             assert decision.runner_up is not None
             assert decision.cost <= decision.runner_up + 0.15
     assert result.info["n_links"] >= 1
+
+
+def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
+    """A walker hidden for 2 s at the front of a jam: it stands (s = 1 m before and
+    after) while the crowd's flow around it says 0.5 m/s.
+
+    Following the flow predicts it 1 m ahead, outside the gate: with ``"flow"`` there
+    is no link. Its own speed (0) predicts it exactly: ``"either"`` (the default)
+    links it at almost no cost.
+    """
+    from crowdmocap.data import Capture
+    from crowdmocap.labeling._tables import SampleTable
+    from crowdmocap.labeling.linking import score_candidates
+    from crowdmocap.labeling.tracks import FlowField, build_group_tracks
+
+    lane = CircleLane(2.0)
+    rate = 120.0
+    n = 600
+    dense = np.full((n, 3, 3), np.nan)
+    xy = lane.from_lane(np.full(n, 1.0), np.zeros(n))
+    dense[:200, 0, :2], dense[:200, 0, 2] = xy[:200], 1.4
+    dense[440:, 1, :2], dense[440:, 1, 2] = xy[440:], 1.4
+    # Another walker seen all along (nobody seen at all is another case).
+    dense[:, 2, :2] = lane.from_lane(4.0 + 0.5 * np.arange(n) / rate, np.zeros(n))
+    dense[:, 2, 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], rate, units="m")
+    table = SampleTable.build(cap, lane)
+    tracks = build_group_tracks(cap, table, np.array([0, 1, 2]), 3)
+    n_s = int(lane.length // 0.5)
+    flow = FlowField(np.full((21, n_s), 0.5), 0.25, lane.length / n_s, lane.length)
+    keep = np.array([0, 1, 2])
+    plain = score_candidates(tracks, keep, flow, rate, LabelingOptions(link_predictor="flow"))
+    assert plain.before.size == 0
+    either = score_candidates(tracks, keep, flow, rate, LabelingOptions())
+    assert either.before.tolist() == [0]
+    assert either.after.tolist() == [1]
+    assert either.cost[0] < 0.01
