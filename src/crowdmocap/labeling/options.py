@@ -164,7 +164,7 @@ class LabelingOptions:
     name_centre_window_s: float = 0.5
     name_centre_long_window_s: float = 1.5
     name_continuity_gap_s: float = 0.25
-    name_continuity_distance_m: float = 0.03
+    name_continuity_distance_m: float = 0.05
     name_min_rn_separation_m: float = 0.04
     name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12
