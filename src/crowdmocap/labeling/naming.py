@@ -334,35 +334,46 @@ def name_markers(
     # per-sample temporaries stay the size of one participant's samples.
     by_p = assigned[np.argsort(participant[assigned], kind="stable")]
     bounds = np.searchsorted(participant[by_p], np.arange(n_p + 1))
-    profile = _lateral_profile(
-        capture, table, [by_p[bounds[p] : bounds[p + 1]] for p in range(n_p)], options
-    )
-    for p in range(n_p):
-        frags = by_p[bounds[p] : bounds[p + 1]]
-        if frags.size == 0:
-            continue
-        previous = continuations(
-            capture,
-            frags,
-            max_gap_s=options.name_continuity_gap_s,
-            max_distance_m=options.name_continuity_distance_m,
+    frags_of = [by_p[bounds[p] : bounds[p + 1]] for p in range(n_p)]
+    chains = [
+        _chains(
+            continuations(
+                capture,
+                frags,
+                max_gap_s=options.name_continuity_gap_s,
+                max_distance_m=options.name_continuity_distance_m,
+            ),
+            capture.fragment_start[frags],
         )
-        out = _name_participant(
-            capture,
-            table,
-            frags,
-            _chains(previous, capture.fragment_start[frags]),
-            ptracks.s[:, p],
-            float(direction[p]),
-            template[p],
-            keep_anyway[frags],
-            options,
-            profile=profile,
-            halves=halves,
-            thin=thin,
-            n_iterations=n_iterations,
-        )
-        marker[frags], cost_out[frags], conflict[frags], misfit[frags] = out
+        for frags in frags_of
+    ]
+    # Twice: the second time across the lane relative to the crowd's path measured with
+    # the markers named the first time (see _lateral_profile).
+    profile = _lateral_profile(capture, table, frags_of, options)
+    for round_ in range(2):
+        for p, frags in enumerate(frags_of):
+            if frags.size == 0:
+                continue
+            out = _name_participant(
+                capture,
+                table,
+                frags,
+                chains[p],
+                ptracks.s[:, p],
+                float(direction[p]),
+                template[p],
+                keep_anyway[frags],
+                options,
+                profile=profile,
+                halves=halves,
+                thin=thin,
+                n_iterations=n_iterations,
+            )
+            marker[frags], cost_out[frags], conflict[frags], misfit[frags] = out
+        if round_ == 0:
+            profile = _lateral_profile(
+                capture, table, frags_of, options, named=(marker, template, direction)
+            )
     return Naming(marker, cost_out, conflict, misfit, template, direction)
 
 
@@ -377,6 +388,7 @@ def _lateral_profile(
     frags_of: list[IntArray],
     options: LabelingOptions,
     *,
+    named: tuple[IntArray, FloatArray, FloatArray] | None = None,
     bin_m: float = 0.25,
     min_samples: int = 40,
     max_spread_m: float = 0.25,
@@ -388,13 +400,19 @@ def _lateral_profile(
     smoothed; bins with too few samples are interpolated from their neighbours. The
     profile shrinks to 0 where the walkers' centres spread across the lane by
     ``max_spread_m`` or more (standard deviation; it is kept whole up to 0.1 m less).
+
+    With ``named`` (each fragment's role, each participant's template and walking
+    direction, from a first naming) the centres come from every frame showing two
+    named markers or more, each marker moved by its role's lateral offset: at the ends
+    of an oval, where the cameras rarely see all four markers of anyone, the profile
+    is measured instead of interpolated.
     """
     period = table.period
     n_bins = max(1, int(period // bin_m))
     total = np.zeros(n_bins)
     square = np.zeros(n_bins)
     count = np.zeros(n_bins)
-    for frags in frags_of:
+    for p, frags in enumerate(frags_of):
         if frags.size == 0:
             continue
         lengths = capture.fragment_length[frags]
@@ -405,11 +423,21 @@ def _lateral_profile(
             - np.repeat(np.cumsum(lengths) - lengths, lengths)
         )
         frame = table.frame[rows]
-        seen = np.bincount(frame, minlength=capture.n_frames)
-        centre = np.bincount(frame, table.d[rows], minlength=capture.n_frames) / np.maximum(
+        d_row = table.d[rows]
+        if named is None:
+            use = np.ones(rows.size, dtype=bool)
+            least = options.max_markers
+        else:
+            marker, template, direction = named
+            role = marker[frags][local]
+            use = role >= 0
+            d_row = d_row + direction[p] * template[p, np.maximum(role, 0), 0]
+            least = 2
+        seen = np.bincount(frame[use], minlength=capture.n_frames)
+        centre = np.bincount(frame[use], d_row[use], minlength=capture.n_frames) / np.maximum(
             seen, 1
         )
-        full = rows[seen[frame] >= options.max_markers]
+        full = rows[use & (seen[frame] >= least)]
         b = _profile_bin(table.s_wrapped[full], period, total)
         d = centre[table.frame[full]]  # the body centre of the frame
         total += np.bincount(b, d, minlength=n_bins)

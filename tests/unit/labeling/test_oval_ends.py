@@ -128,3 +128,46 @@ def test_lateral_profile_follows_the_common_path():
     cap, table = _crowd(lambda s, k: 0.3 * (-1.0) ** k + 0 * s, 8, lane)
     profile = _lateral_profile(cap, table, frags, LabelingOptions())
     assert np.abs(profile).max() < 0.02
+
+
+def test_named_profile_is_measured_where_no_one_shows_four_markers():
+    """The bulge of the common path lies where H and R are never seen (an oval end).
+
+    From frames showing all four markers the profile has no data there and is
+    interpolated from the straights (no bulge); from the named markers of frames
+    showing two or more (each moved by its role's lateral offset) it is measured.
+    """
+    from crowdmocap.labeling.naming import _lateral_profile, _profile_bin
+
+    from ._scenes import SKELETON
+
+    lane = OvalLane(straight_length=1.65, radius=1.69)
+    end = lane.length / 4
+    rng = np.random.default_rng(6)
+    rate = 120.0
+    t = np.arange(round(12 * rate)) / rate
+    n_people = 8
+    s = 0.9 * t[:, None] + lane.length * np.arange(n_people)[None, :] / n_people
+    near = np.abs(np.mod(s - end + 7, lane.length) - 7)
+    d = 0.15 * np.exp(-0.5 * near**2 / 0.5**2)
+    pos = bodies(s, d, lane, 1.0, np.full(n_people, 1.4))
+    pos += rng.normal(0, 0.002, pos.shape)
+    hidden = near < 1.0  # H and R unseen within 1 m of the end
+    pos[hidden, 0] = np.nan
+    pos[hidden, 2] = np.nan
+    dense = pos.reshape(t.size, n_people * 4, 3)
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], rate, units="m")
+    table = SampleTable.build(cap, lane)
+    point = cap.fragment_point
+    frags = [np.flatnonzero(point // 4 == p) for p in range(n_people)]
+    marker = point % 4
+    template = np.zeros((n_people, 4, 3))
+    template[:, :, 0] = SKELETON[:, 1]  # lateral offset to the left of the walking direction
+    options = LabelingOptions()
+    at_end = _profile_bin(np.array([end]), lane.length, np.zeros(int(lane.length // 0.25)))
+    full = _lateral_profile(cap, table, frags, options)
+    named = _lateral_profile(
+        cap, table, frags, options, named=(marker, template, np.ones(n_people))
+    )
+    assert abs(full[at_end][0]) < 0.06  # interpolated from the straights
+    assert abs(named[at_end][0] - 0.15) < 0.03  # measured
