@@ -19,11 +19,14 @@ eq. 6-8 for gaps over ``long_gap_s``.
    4 markers give exactly their mean); where only some markers are seen, the error
    of their combination measured at the nearby frames where they are seen with
    others (the gait's shoulder yaw) is removed (:func:`.anchor_centres`);
-4. gaps bridged in lane coordinates: cubic Hermite in ``s`` with boundary velocities,
-   ``d`` and ``z`` between boundary levels with the sway relaxing;
-5. long gaps and the trial ends bridged by lane interpolation or by the neighbours,
+4. gaps bridged in lane coordinates (:mod:`.lane_fill`): ``s`` kriged across short
+   gaps and by a cubic Hermite curve with boundary velocities across longer ones,
+   ``d`` kriged from the participant's own sway (:mod:`.kriging`), ``z`` between
+   boundary levels;
+5. long gaps and the trial ends bridged by lane interpolation, by the neighbours or
+   by the neighbours' motion delayed by the crowd's wave (:mod:`.neighbour_fill`),
    whichever measured better on artificial gaps of the same trial
-   (:mod:`.calibration`); the ends never leave the lane (lane speed held, bounded).
+   (:mod:`.calibration`); ends filled shortest first, never leaving the lane.
 """
 
 from __future__ import annotations
@@ -92,7 +95,8 @@ MAX_JUMP = 0.03
 #: Default method: passes of the track check (drop, combine again, check again).
 TRACK_PASSES = 2
 #: Lone runs (one marker seen) are compared with the across-lane level of the
-#: centre over this many seconds each side (:mod:`.lone_runs`) ...
+#: centre interpolated in time (:mod:`.lone_runs`), when this many seconds each side
+#: of the run hold enough frames with two markers or more (``LONE_REFERENCE_S``) ...
 LONE_WINDOW_S = 3.0
 #: ... and re-read as another marker when further than this (m) from it.
 LONE_TOLERANCE = 0.25
