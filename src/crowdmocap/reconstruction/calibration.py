@@ -101,7 +101,11 @@ def _span_max_error(
     err = np.where(good[frames], np.minimum(np.abs(estimate - truth[frames]), 1.0), np.nan)
     n_spans = int(which.max()) + 1 if which.size else 0
     out = np.full(n_spans, -np.inf)
-    np.maximum.at(out, which, np.nan_to_num(err, nan=-np.inf))
+    if which.size:
+        # Each run of equal ``which`` (a span's frames, in order) reduced at once.
+        starts = np.flatnonzero(np.concatenate(([True], which[1:] != which[:-1])))
+        runs = np.maximum.reduceat(np.nan_to_num(err, nan=-np.inf), starts)
+        np.maximum.at(out, which[starts], runs)
     return np.where(np.isfinite(out), out, np.nan)
 
 

@@ -144,8 +144,12 @@ def krige_gaps(
     def cov(lag: FloatArray) -> FloatArray:
         return np.interp(np.abs(lag), np.arange(covariance.size), covariance, right=0.0)
 
+    # Lags between data frames are whole frames: look them up (np.interp returns the
+    # table value itself at its nodes, and 0 beyond its end).
+    table = np.append(np.asarray(covariance, dtype=np.float64), 0.0)
+    lags = np.minimum(np.abs(cand[:, :, None] - cand[:, None, :]), covariance.size)
     both = valid[:, :, None] & valid[:, None, :]
-    big = np.where(both, cov(cand[:, :, None] - cand[:, None, :]), 0.0)
+    big = np.where(both, table[lags], 0.0)
     diagonal = np.where(valid, max(noise, 1e-9) ** 2, 1.0)
     big[:, np.arange(m), np.arange(m)] += diagonal
     centre = 0.5 * (a + b).astype(np.float64)

@@ -20,6 +20,8 @@ seen alone.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -27,6 +29,7 @@ from crowdmocap.reconstruction._windows import WindowSums
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 __all__ = ["anchor_centres", "combine_centres", "subset_weights"]
 
@@ -123,10 +126,49 @@ def combine_centres(
     return out
 
 
-def _subset_centre(centres: FloatArray, weights: FloatArray) -> FloatArray:
-    """Horizontal combination ``(n, 2)`` of ``(n, n_markers, 3)`` implied centres."""
-    filled = np.nan_to_num(centres[..., :2])
-    return np.asarray((weights[None, :, None] * filled).sum(axis=1))
+class _AnchorSums(WindowSums):
+    """:class:`WindowSums` of samples held at a few frames only (the anchors).
+
+    The cumulative sums run over the anchors alone: the frames between them add
+    exact zeros, so every windowed sum, and so every fit, is bit for bit the one of
+    the full-length :class:`WindowSums` with weight 1 at the anchors and 0 elsewhere,
+    at a cost that grows with the anchors rather than the trial. Several series
+    (segments) are stacked end to end so that all their fits take one call.
+
+    Parameters
+    ----------
+    segments
+        For each series, ``(m,)`` increasing anchor frames and the ``(m, k)``
+        samples there.
+    """
+
+    def __init__(self, segments: Sequence[tuple[IntArray, FloatArray]]) -> None:
+        parts: list[list[FloatArray]] = [[], [], [], [], []]
+        self.starts: list[int] = []
+        start = 0
+        for at, value in segments:
+            frames = at.astype(np.float64)
+            zero = np.zeros(1)
+            zeros = np.zeros((1, value.shape[1]))
+            parts[0].append(np.arange(at.size + 1, dtype=np.float64))
+            parts[1].append(np.concatenate((zero, np.cumsum(frames))))
+            parts[2].append(np.concatenate((zero, np.cumsum(frames * frames))))
+            parts[3].append(np.concatenate((zeros, np.cumsum(value, axis=0))))
+            parts[4].append(np.concatenate((zeros, np.cumsum(value * frames[:, None], axis=0))))
+            self.starts.append(start)
+            start += at.size + 1
+        self.w0, self.w1, self.w2, self.y0, self.y1 = (np.concatenate(x) for x in parts)
+        # Positions are final: the clipping of :meth:`WindowSums.fit` must not move them.
+        self.n = start - 1
+
+    def windows(
+        self, segment: int, at: IntArray, lo: IntArray, hi: IntArray
+    ) -> tuple[IntArray, IntArray]:
+        """Positions of the frames ``lo..hi`` of a segment, for :meth:`fit`."""
+        first = np.searchsorted(at, lo)
+        stop = np.maximum(np.searchsorted(at, np.asarray(hi) + 1), first)
+        start = self.starts[segment]
+        return start + first, start + stop - 1
 
 
 def anchor_centres(
@@ -186,44 +228,90 @@ def anchor_centres(
     code = (visible * (2 ** np.arange(n_mark))).sum(axis=-1)
     full = 2**n_mark - 1
     out = np.array(centre, dtype=np.float64, copy=True)
-    frames = np.arange(n)
+    # Per participant and subset: the anchors' errors, the targets' windows and their
+    # nearest anchors. All windowed fits and the corrections then go at once.
+    segments: list[tuple[IntArray, FloatArray]] = []
+    rows: list[tuple[int, int, IntArray, IntArray, IntArray, IntArray, BoolArray]] = []
     for p in range(n_part):
         codes = code[:, p]
-        for subset in np.unique(codes[(codes > 0) & (codes < full)]):
+        subsets = np.unique(codes[(codes > 0) & (codes < full)])
+        if subsets.size == 0:
+            continue
+        filled = np.nan_to_num(np.moveaxis(centres[:, p, :, :2], 1, 0))  # (n_markers, n, 2)
+        centre_p = centre[:, p, :2]
+        for subset in subsets:
             anchor = ((codes & subset) == subset) & (codes != subset)
-            if not anchor.any():
+            at = np.flatnonzero(anchor)
+            if at.size == 0:
                 continue
             target = np.flatnonzero(codes == subset)
-            at = np.flatnonzero(anchor)
-            error = np.zeros((n, 2))
-            error[at] = _subset_centre(centres[at, p], horizontal[subset]) - centre[at, p, :2]
-            sums = WindowSums(anchor.astype(np.float64), error)
-            held = np.zeros((n, 2))
-            held[at] = sums.fit(at - hold, at + hold, at.astype(np.float64), 2)[0]
-            base, _, count = sums.fit(
-                target - baseline, target + baseline, target.astype(np.float64), 1
-            )
-            left = np.maximum.accumulate(np.where(anchor, frames, -1))[target]
-            right = np.minimum.accumulate(np.where(anchor, frames, n)[::-1])[::-1][target]
-            has_left, has_right = left >= 0, right < n
-            to_left = np.where(has_left, target - left, np.inf)
-            to_right = np.where(has_right, right - target, np.inf)
-            value_left = held[np.clip(left, 0, n - 1)]
-            value_right = held[np.clip(right, 0, n - 1)]
-            both = has_left & has_right
-            span = np.where(both, to_left + to_right, 1.0)
-            share = np.where(both, to_left, 0.0) / span
-            interp = np.where(
-                both[:, None],
-                value_left + share[:, None] * (value_right - value_left),
-                np.where(has_left[:, None], value_left, value_right),
-            )
-            weight = np.exp(-np.minimum(to_left, to_right) / decay)
-            near = count > 0
-            base = np.where(near[:, None], base, 0.0)
-            error_hat = base + weight[:, None] * (interp - base)
-            along = np.stack((np.cos(alpha[target, p]), np.sin(alpha[target, p])), axis=-1)
-            along = np.nan_to_num(along)
-            shift = np.clip((error_hat * along).sum(axis=-1), -MAX_ANCHOR_SHIFT, MAX_ANCHOR_SHIFT)
-            out[target, p, :2] -= np.where(near, shift, 0.0)[:, None] * along
+            weights = horizontal[subset]
+            # The sum over the markers in order, as ``.sum(axis=1)`` of their products.
+            error = weights[0] * filled[0, at]
+            for i in range(1, n_mark):
+                error += weights[i] * filled[i, at]
+            error -= centre_p[at]
+            segments.append((at, error))
+            # Nearest anchor at either side of each target (targets are never anchors).
+            after = np.searchsorted(at, target)
+            left = np.where(after > 0, at[np.maximum(after - 1, 0)], -1)
+            right = np.where(after < at.size, at[np.minimum(after, at.size - 1)], n)
+            # The line held at an anchor is only needed at the anchors next to targets
+            # (and 0 where a target has none: a frame that is no anchor).
+            ends = np.unique(np.concatenate((np.clip(left, 0, n - 1), np.clip(right, 0, n - 1))))
+            rows.append((p, len(segments) - 1, target, left, right, ends, anchor[ends]))
+    if not rows:
+        return out
+    sums = _AnchorSums(segments)
+    base_lo, base_hi, hold_lo, hold_hi, hold_at = [], [], [], [], []
+    for _, k, target, _, _, ends, is_anchor in rows:
+        at = segments[k][0]
+        lo, hi = sums.windows(k, at, target - baseline, target + baseline)
+        base_lo.append(lo)
+        base_hi.append(hi)
+        e = ends[is_anchor]
+        lo, hi = sums.windows(k, at, e - hold, e + hold)
+        hold_lo.append(lo)
+        hold_hi.append(hi)
+        hold_at.append(e)
+    target = np.concatenate([r[2] for r in rows])
+    part = np.concatenate([np.full(r[2].size, r[0]) for r in rows])
+    left = np.concatenate([r[3] for r in rows])
+    right = np.concatenate([r[4] for r in rows])
+    base, _, count = sums.fit(
+        np.concatenate(base_lo), np.concatenate(base_hi), target.astype(np.float64), 1
+    )
+    is_anchor = np.concatenate([r[6] for r in rows])
+    e = np.concatenate(hold_at)
+    held_at = np.zeros((is_anchor.size, 2))
+    held_at[is_anchor] = sums.fit(
+        np.concatenate(hold_lo), np.concatenate(hold_hi), e.astype(np.float64), 2
+    )[0]
+    # Row of each target's left and right anchor in ``held_at``.
+    first_end = np.cumsum([0] + [r[5].size for r in rows[:-1]])
+    value_left, value_right = [], []
+    for (_, _, _, lft, rgt, ends, _), first in zip(rows, first_end, strict=True):
+        value_left.append(first + np.searchsorted(ends, np.clip(lft, 0, n - 1)))
+        value_right.append(first + np.searchsorted(ends, np.clip(rgt, 0, n - 1)))
+    held_left = held_at[np.concatenate(value_left)]
+    held_right = held_at[np.concatenate(value_right)]
+    has_left, has_right = left >= 0, right < n
+    to_left = np.where(has_left, target - left, np.inf)
+    to_right = np.where(has_right, right - target, np.inf)
+    both = has_left & has_right
+    span = np.where(both, to_left + to_right, 1.0)
+    share = np.where(both, to_left, 0.0) / span
+    interp = np.where(
+        both[:, None],
+        held_left + share[:, None] * (held_right - held_left),
+        np.where(has_left[:, None], held_left, held_right),
+    )
+    weight = np.exp(-np.minimum(to_left, to_right) / decay)
+    near = count > 0
+    base = np.where(near[:, None], base, 0.0)
+    error_hat = base + weight[:, None] * (interp - base)
+    along = np.stack((np.cos(alpha[target, part]), np.sin(alpha[target, part])), axis=-1)
+    along = np.nan_to_num(along)
+    shift = np.clip((error_hat * along).sum(axis=-1), -MAX_ANCHOR_SHIFT, MAX_ANCHOR_SHIFT)
+    out[target, part, :2] -= np.where(near, shift, 0.0)[:, None] * along
     return out
