@@ -224,15 +224,45 @@ def anchor_centres(
     all markers corrected; frames without an anchor within ``baseline`` frames, and
     frames with all or no markers, are unchanged.
     """
-    n, n_part, n_mark = visible.shape
+    _, n_part, n_mark = visible.shape
     code = (visible * (2 ** np.arange(n_mark))).sum(axis=-1)
-    full = 2**n_mark - 1
     out = np.array(centre, dtype=np.float64, copy=True)
+    # Participants a few at a time: every participant's correction is its own, and the
+    # stacked temporaries stay the size of a few participants' frames.
+    for first in range(0, n_part, ANCHOR_BATCH):
+        _anchor_batch(
+            out, code, centres, centre, horizontal, alpha,
+            range(first, min(first + ANCHOR_BATCH, n_part)),
+            decay=decay, baseline=baseline, hold=hold,
+        )  # fmt: skip
+    return out
+
+
+#: Participants corrected together by :func:`anchor_centres`.
+ANCHOR_BATCH = 4
+
+
+def _anchor_batch(
+    out: FloatArray,
+    code: IntArray,
+    centres: FloatArray,
+    centre: FloatArray,
+    horizontal: FloatArray,
+    alpha: FloatArray,
+    parts: range,
+    *,
+    decay: float,
+    baseline: int,
+    hold: int,
+) -> None:
+    """:func:`anchor_centres` for the participants ``parts``, written into ``out``."""
+    n, _, n_mark = centres.shape[:3]
+    full = 2**n_mark - 1
     # Per participant and subset: the anchors' errors, the targets' windows and their
     # nearest anchors. All windowed fits and the corrections then go at once.
     segments: list[tuple[IntArray, FloatArray]] = []
     rows: list[tuple[int, int, IntArray, IntArray, IntArray, IntArray, BoolArray]] = []
-    for p in range(n_part):
+    for p in parts:
         codes = code[:, p]
         subsets = np.unique(codes[(codes > 0) & (codes < full)])
         if subsets.size == 0:
@@ -261,7 +291,7 @@ def anchor_centres(
             ends = np.unique(np.concatenate((np.clip(left, 0, n - 1), np.clip(right, 0, n - 1))))
             rows.append((p, len(segments) - 1, target, left, right, ends, anchor[ends]))
     if not rows:
-        return out
+        return
     sums = _AnchorSums(segments)
     base_lo, base_hi, hold_lo, hold_hi, hold_at = [], [], [], [], []
     for _, k, target, _, _, ends, is_anchor in rows:
@@ -314,4 +344,3 @@ def anchor_centres(
     along = np.nan_to_num(along)
     shift = np.clip((error_hat * along).sum(axis=-1), -MAX_ANCHOR_SHIFT, MAX_ANCHOR_SHIFT)
     out[target, part, :2] -= np.where(near, shift, 0.0)[:, None] * along
-    return out
