@@ -413,7 +413,8 @@ def group_fragments(
 
     def evict(r: int, group_members: list[int], gone: IntArray) -> None:
         """Take ``gone`` out of the group rooted at ``r`` (each alone again)."""
-        rest = [m for m in group_members if m not in set(gone.tolist())]
+        leaving = set(gone.tolist())
+        rest = [m for m in group_members if m not in leaving]
         for m in gone.tolist():
             parent[m] = m
             span_start[m], span_stop[m] = start[m], stop[m]

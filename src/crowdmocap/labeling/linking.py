@@ -165,6 +165,15 @@ def _candidate_pairs(
     return keep[a[ok]], keep[b[ok]]
 
 
+def _seen_frames(tracks: GroupTracks, keep: IntArray) -> NDArray[np.bool_]:
+    """True on the frames (up to the last track's end) where a track of ``keep`` is seen."""
+    n_frames = int(tracks.stop[keep].max())
+    cover = np.zeros(n_frames + 1, dtype=np.int64)
+    np.add.at(cover, tracks.start[keep], 1)
+    np.add.at(cover, tracks.stop[keep], -1)
+    return np.asarray(np.cumsum(cover)[:n_frames] > 0)
+
+
 def _spans_common_gap(
     tracks: GroupTracks, keep: IntArray, end_a: IntArray, start_b: IntArray, min_frames: int
 ) -> NDArray[np.bool_]:
@@ -175,11 +184,9 @@ def _spans_common_gap(
     """
     if keep.size == 0 or end_a.size == 0:
         return np.zeros(end_a.size, dtype=bool)
-    n_frames = int(tracks.stop[keep].max())
-    cover = np.zeros(n_frames + 1, dtype=np.int64)
-    np.add.at(cover, tracks.start[keep], 1)
-    np.add.at(cover, tracks.stop[keep], -1)
-    empty = np.concatenate(([0], np.cumsum(np.cumsum(cover)[:n_frames] == 0)))
+    seen = _seen_frames(tracks, keep)
+    n_frames = seen.size
+    empty = np.concatenate(([0], np.cumsum(~seen)))
     lo = np.clip(end_a + 1, 0, n_frames)
     hi = np.clip(start_b, 0, n_frames)
     return np.asarray((empty[np.maximum(hi, lo)] - empty[lo]) >= min_frames)
@@ -262,11 +269,10 @@ def score_candidates(
         n = tracks.n_groups
         key = a * n + b
         ckey = continuity.before * n + continuity.after
-        pos = np.searchsorted(np.sort(key), ckey)
         sorter = np.argsort(key)
         found = np.zeros(ckey.size, dtype=bool)
         if key.size:
-            pos = np.minimum(pos, key.size - 1)
+            pos = np.minimum(np.searchsorted(key[sorter], ckey), key.size - 1)
             found = key[sorter[pos]] == ckey
             at = sorter[pos[found]]
             cost[at] = np.fmin(cost[at], continuity.distance[found])
@@ -538,11 +544,7 @@ def link_across_common_gaps(
     if keep.size == 0 or linking.n_chains < 2:
         return linking, []
     period = tracks.period
-    n_frames = int(tracks.stop[keep].max())
-    cover = np.zeros(n_frames + 1, dtype=np.int64)
-    np.add.at(cover, tracks.start[keep], 1)
-    np.add.at(cover, tracks.stop[keep], -1)
-    seen = np.cumsum(cover)[:n_frames] > 0
+    seen = _seen_frames(tracks, keep)
     frames = np.flatnonzero(seen)
     if frames.size < 2:
         return linking, []
