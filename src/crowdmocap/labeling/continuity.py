@@ -3,7 +3,9 @@
 A marker lost for a few frames comes back as a new fragment (often a new point) within
 centimetres of where it was going; two markers of one body are 10 cm apart or more.
 Naming uses this to name a fragment with the one it continues, linking to join two
-groups of one walker that a ghost made overlap.
+groups of one walker that a ghost made overlap. A walker seen through one marker,
+hidden entirely, then seen through one marker again at the same height and place across
+the lane is most likely seen through the same marker (:func:`reappearances`).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray
 
-__all__ = ["continuation_pairs", "continuations"]
+__all__ = ["continuation_pairs", "continuations", "reappearances"]
 
 
 def continuations(
@@ -138,3 +140,86 @@ def continuation_pairs(
     out[fi[ok]] = gi[ok]
     far[fi[ok]] = dist[pair[ok]]
     return out, far
+
+
+def reappearances(
+    capture: Capture,
+    frags: IntArray,
+    lateral: FloatArray,
+    height: FloatArray,
+    *,
+    max_gap_s: float,
+    max_lateral_m: float,
+    max_height_m: float,
+    end_samples: int = 6,
+) -> IntArray:
+    """The fragment each of ``frags`` takes over from across a time its walker is unseen.
+
+    ``frags`` are the fragments of one participant. Fragment ``f`` takes over from
+    ``g`` when ``g`` is the last of them seen before ``f`` starts, alone on its last
+    frame, ``f`` is alone on its first, nothing of the participant is seen in between
+    (at most ``max_gap_s``), and the two ends (means of ``end_samples`` samples) lie
+    within ``max_lateral_m`` across the lane and ``max_height_m`` in height: the side of
+    the body the cameras saw before the walker was hidden is the side they see again.
+    Markers of one body differ by 0.3 m across the lane (the two shoulders) or in
+    height (the head); the right shoulder's two markers are told apart elsewhere.
+
+    Parameters
+    ----------
+    capture
+        The capture.
+    frags
+        ``(k,)`` fragment indices of one participant.
+    lateral, height
+        ``(n_samples,)`` offset across the lane (relative to where walkers go at that
+        place) and height of every sample of the capture.
+    max_gap_s, max_lateral_m, max_height_m
+        The longest time unseen, and how far apart the two ends may be.
+    end_samples
+        Samples averaged at each end.
+
+    Returns
+    -------
+    previous
+        ``(k,)`` local index (into ``frags``) of the fragment taken over from, -1 for none.
+    """
+    k = frags.size
+    out = np.full(k, -1, dtype=np.int64)
+    if k < 2:
+        return out
+    start = capture.fragment_start[frags]
+    stop = capture.fragment_stop[frags]
+    head = capture.fragment_offset[frags]
+    length = capture.fragment_length[frags]
+    # How many of the participant's fragments are seen on each frame (difference array).
+    n_frames = capture.n_frames
+    count = np.cumsum(
+        np.bincount(start, minlength=n_frames + 1) - np.bincount(stop, minlength=n_frames + 1)
+    )[:n_frames]
+    # The fragment seen last before each start: the latest stop at or before it.
+    by_stop = np.argsort(stop, kind="stable")
+    before = np.searchsorted(stop[by_stop], start, side="right") - 1
+    has = before >= 0
+    g = np.where(has, by_stop[np.maximum(before, 0)], 0)
+    last = stop[g] - 1
+    ok = has & (g != np.arange(k))
+    # Unseen in between (and the two ends alone): nothing on the frames (last, start).
+    seen = np.r_[0, np.cumsum(count > 0)]
+    ok &= seen[start] - seen[last + 1] == 0
+    ok &= (count[np.minimum(last, n_frames - 1)] == 1) & (count[start] == 1)
+    ok &= (start - last) <= max(1, round(max_gap_s * capture.frame_rate))
+
+    def end_mean(values: FloatArray, first: IntArray, n: IntArray) -> FloatArray:
+        idx = first[:, None] + np.arange(end_samples)[None, :]
+        valid = np.arange(end_samples)[None, :] < n[:, None]
+        picked = np.where(valid, values[np.minimum(idx, values.size - 1)], 0.0)
+        return picked.sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
+
+    n_end = np.minimum(length, end_samples)
+    tail_first = head + length - n_end
+    for values, limit in ((lateral, max_lateral_m), (height, max_height_m)):
+        at_end = end_mean(values, tail_first, n_end)
+        at_start = end_mean(values, head, n_end)
+        ok &= np.abs(at_start - at_end[g]) <= limit
+    out[ok] = g[ok]
+    return out

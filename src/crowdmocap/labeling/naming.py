@@ -25,7 +25,7 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
 from crowdmocap.labeling.assignment import ParticipantTracks
-from crowdmocap.labeling.continuity import continuations
+from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.options import LabelingOptions
 
 __all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
@@ -81,12 +81,15 @@ def _pooled_cost(
     w: FloatArray,
     w_inf: FloatArray,
     chain: IntArray,
-    chained: np.ndarray,
 ) -> FloatArray:
-    """Role costs of the chained fragments replaced by their chain's pooled cost.
+    """Role costs of every fragment pooled over its chain, informed samples first.
 
     ``cost`` is each fragment's mean squared misfit per role over all its samples,
-    ``fit * w`` its sum over the informed samples (``w_inf`` of the ``w``).
+    ``fit * w`` its sum over the informed samples (``w_inf`` of the ``w``). The samples
+    seen alone count :data:`UNINFORMED_WEIGHT` times as much as the informed ones (a
+    fragment seen with others for 0.3 s and alone for 0.6 s, at the end of a trial
+    where the body's level across the lane is guessed from seconds before, is named by
+    the 0.3 s). A fragment without a chain is its own.
     """
     informed = fit * w[:, None]
     alone = np.maximum(cost * w[:, None] - informed, 0.0)
@@ -98,7 +101,91 @@ def _pooled_cost(
     pooled = (
         total[chain] / np.maximum(np.bincount(chain, weight, minlength=n)[chain], 1e-12)[:, None]
     )
-    return np.where(chained[:, None], pooled, cost)
+    return pooled
+
+
+def _rows_of(capture: Capture, frags: IntArray) -> tuple[IntArray, IntArray]:
+    """Sample rows of the fragments ``frags`` (in order) and the local fragment of each."""
+    lengths = capture.fragment_length[frags]
+    local = np.repeat(np.arange(frags.size), lengths)
+    rows = (
+        capture.fragment_offset[frags][local]
+        + np.arange(local.size)
+        - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    )
+    return local, rows
+
+
+#: Informed samples (seen with another marker of the participant) that make the name
+#: of a fragment, or of its chain of continuations, known.
+MIN_INFORMED_SAMPLES = 12
+
+
+def _lone_role_counts(
+    capture: Capture,
+    table: SampleTable,
+    frags: IntArray,
+    chain: IntArray,
+    role: IntArray,
+    n_roles: int,
+) -> IntArray:
+    """Samples of each role seen alone, among the fragments whose name is known.
+
+    ``role`` is the role of each of ``frags`` (-1 none), ``chain`` their chains; a
+    sample is seen alone when no other sample of the participant shares its frame, and
+    its name is known when its chain has :data:`MIN_INFORMED_SAMPLES` informed samples.
+    """
+    local, rows = _rows_of(capture, frags)
+    frame = table.frame[rows]
+    seen = np.bincount(frame, minlength=capture.n_frames)[frame]
+    informed = np.bincount(chain[local], seen >= 2, minlength=frags.size)[chain]
+    r = role[local]
+    use = (seen == 1) & (informed[local] >= MIN_INFORMED_SAMPLES) & (r >= 0)
+    return np.bincount(r[use], minlength=n_roles)
+
+
+def lone_role_log_odds(counts: IntArray, *, max_ratio: float = 50.0) -> FloatArray:
+    """How much less likely each role is than the likeliest to be the one seen alone.
+
+    ``counts`` are the samples of each role seen alone among the markers whose name is
+    known (see :func:`_lone_role_counts`), smoothed by one sample and 1 % of the total
+    per role; the odds are capped at ``max_ratio``. Zeros when nothing is counted.
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    total = counts.sum()
+    if total <= 0:
+        return np.zeros(counts.size)
+    share = counts + 1.0 + 0.01 * total
+    return np.log(np.minimum(share.max() / share, max_ratio))
+
+
+#: Time (s) over which a walker's level across the lane departs from where it was:
+#: its uncertainty is ``name_lone_level_sd_m * (1 - exp(-t / LEVEL_DRIFT_TIME_S))``
+#: at ``t`` from the nearest frame where it is known (measured on the CroMa oval
+#: replays: the centre moves by 1.3 / 5.3 / 6.8 cm median over 0.1 / 0.5 / 1 s).
+LEVEL_DRIFT_TIME_S = 0.3
+
+
+def _level_between_anchors(
+    frame: IntArray, level: FloatArray, anchor: np.ndarray, at: IntArray, n_frames: int
+) -> tuple[FloatArray, IntArray] | None:
+    """The body's level at frames ``at``, from the nearest frames holding an anchor.
+
+    ``level`` is each sample's estimate of the level (its position moved by its role's
+    offset), ``anchor`` the samples trusted for it. The per-frame mean over anchors is
+    interpolated linearly in time (held beyond the first and last); also returned, the
+    frames from each of ``at`` to the nearest anchor frame. None without anchors.
+    """
+    count = np.bincount(frame[anchor], minlength=n_frames)
+    frames = np.flatnonzero(count)
+    if frames.size == 0:
+        return None
+    total = np.bincount(frame[anchor], level[anchor], minlength=n_frames)
+    value = np.interp(at, frames, total[frames] / count[frames])
+    k = np.searchsorted(frames, at)
+    before = frames[np.maximum(k - 1, 0)]
+    after = frames[np.minimum(k, frames.size - 1)]
+    return value, np.minimum(np.abs(at - before), np.abs(after - at))
 
 
 def _chains(previous: IntArray, start: IntArray) -> IntArray:
@@ -196,13 +283,7 @@ def _body_direction(capture: Capture, table: SampleTable, frags: IntArray) -> fl
     """
     if frags.size == 0:
         return 1.0
-    lengths = capture.fragment_length[frags]
-    local = np.repeat(np.arange(frags.size), lengths)
-    rows = (
-        capture.fragment_offset[frags][local]
-        + np.arange(local.size)
-        - np.repeat(np.cumsum(lengths) - lengths, lengths)
-    )
+    rows = _rows_of(capture, frags)[1]
     frame = table.frame[rows]
     order = np.lexsort((-table.z[rows], frame))  # by frame, highest first
     rows, frame = rows[order], frame[order]
@@ -335,21 +416,32 @@ def name_markers(
     by_p = assigned[np.argsort(participant[assigned], kind="stable")]
     bounds = np.searchsorted(participant[by_p], np.arange(n_p + 1))
     frags_of = [by_p[bounds[p] : bounds[p + 1]] for p in range(n_p)]
-    chains = [
-        _chains(
-            continuations(
-                capture,
-                frags,
-                max_gap_s=options.name_continuity_gap_s,
-                max_distance_m=options.name_continuity_distance_m,
-            ),
-            capture.fragment_start[frags],
-        )
-        for frags in frags_of
-    ]
-    # Twice: the second time across the lane relative to the crowd's path measured with
-    # the markers named the first time (see _lateral_profile).
     profile = _lateral_profile(capture, table, frags_of, options)
+    lateral = table.d - profile[_profile_bin(table.s_wrapped, table.period, profile)]
+    chains = []
+    for frags in frags_of:
+        previous = continuations(
+            capture,
+            frags,
+            max_gap_s=options.name_continuity_gap_s,
+            max_distance_m=options.name_continuity_distance_m,
+        )
+        taken_over = reappearances(
+            capture,
+            frags,
+            lateral,
+            table.z,
+            max_gap_s=options.name_reappear_gap_s,
+            max_lateral_m=options.name_reappear_lateral_m,
+            max_height_m=options.name_reappear_height_m,
+        )
+        previous = np.where(previous >= 0, previous, taken_over)
+        chains.append(_chains(previous, capture.fragment_start[frags]))
+    del lateral
+    # Twice: the second time across the lane relative to the crowd's path measured with
+    # the markers named the first time (see _lateral_profile), and with the odds of
+    # each marker being the one seen alone (see lone_role_log_odds).
+    log_odds = np.zeros(n_roles)
     for round_ in range(2):
         for p, frags in enumerate(frags_of):
             if frags.size == 0:
@@ -365,6 +457,7 @@ def name_markers(
                 keep_anyway[frags],
                 options,
                 profile=profile,
+                lone_log_odds=log_odds,
                 halves=halves,
                 thin=thin,
                 n_iterations=n_iterations,
@@ -374,6 +467,16 @@ def name_markers(
             profile = _lateral_profile(
                 capture, table, frags_of, options, named=(marker, template, direction)
             )
+            counts = sum(
+                (
+                    _lone_role_counts(capture, table, frags, chains[p], marker[frags], n_roles)
+                    for p, frags in enumerate(frags_of)
+                    if frags.size
+                ),
+                np.zeros(n_roles, dtype=np.int64),
+            )
+            log_odds = lone_role_log_odds(counts)
+
     return Naming(marker, cost_out, conflict, misfit, template, direction)
 
 
@@ -415,13 +518,7 @@ def _lateral_profile(
     for p, frags in enumerate(frags_of):
         if frags.size == 0:
             continue
-        lengths = capture.fragment_length[frags]
-        local = np.repeat(np.arange(frags.size), lengths)
-        rows = (
-            capture.fragment_offset[frags][local]
-            + np.arange(local.size)
-            - np.repeat(np.cumsum(lengths) - lengths, lengths)
-        )
+        local, rows = _rows_of(capture, frags)
         frame = table.frame[rows]
         d_row = table.d[rows]
         if named is None:
@@ -471,18 +568,22 @@ def _name_participant(
     options: LabelingOptions,
     *,
     profile: FloatArray,
+    lone_log_odds: FloatArray,
     halves: list[int],
     thin: int,
     n_iterations: int,
 ) -> tuple[IntArray, FloatArray, np.ndarray, np.ndarray]:
     """Name the fragments ``frags`` of one participant (``template`` updated in place).
 
-    ``chain`` gives each of ``frags`` its chain of continuations (one marker lost for a
-    few frames at a time): the fragments of a chain are judged on their pooled
-    evidence, the frames where another marker is seen counting
-    :data:`UNINFORMED_WEIGHT` ``**-1`` times more than the others.
+        ``chain`` gives each of ``frags`` its chain of continuations (one marker lost for a
+        few frames at a time, or taken over after the walker was hidden): the fragments of
+        a chain are judged on their pooled evidence, the frames where another marker is
+        seen counting :data:`UNINFORMED_WEIGHT` ``**-1`` times more than the others. Chains
+        never seen with another marker are read against the nearest frames where the body's
+    level is known, and add ``2 sd^2 lone_log_odds`` (see :func:`lone_role_log_odds`;
+    ``sd`` the level's uncertainty there).
 
-    Returns the role, cost, conflict and misfit of each of ``frags``.
+        Returns the role, cost, conflict and misfit of each of ``frags``.
     """
     n_roles = template.shape[0]
     n_frames = capture.n_frames
@@ -490,10 +591,8 @@ def _name_participant(
     lengths = capture.fragment_length[frags]
     starts = capture.fragment_start[frags]
     stops = capture.fragment_stop[frags]
-    first = capture.fragment_offset[frags]
     # Rows of the participant's samples (ascending), and their local fragment.
-    local = np.repeat(np.arange(n_local), lengths)
-    rows = first[local] + np.arange(local.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    local, rows = _rows_of(capture, frags)
     frame_row = table.frame[rows]
     z_row = table.z[rows]
     # Shoulder height: median height of the participant's samples.
@@ -509,6 +608,7 @@ def _name_participant(
     est = d_row
     est_f = fwd_raw
     wgt = np.ones(rows.size)
+    good = np.zeros(rows.size, dtype=bool)  # rows named (none yet)
     w = np.maximum(np.bincount(local, minlength=n_local).astype(np.float64), 1)
     # Per-fragment moments of the height (does not change between rounds).
     m_z = np.bincount(local, zr, minlength=n_local) / w
@@ -532,7 +632,15 @@ def _name_participant(
         options.name_max_misfit_m**2,
     )
     alone_limit = (options.name_alone_misfit_factor * options.name_max_misfit_m) ** 2
-    chained = np.bincount(chain, minlength=n_local)[chain] >= 2
+    # Chains never seen with another marker: read against the level of the nearest
+    # frames where the body is known (a marker seen with others, or alone but in a
+    # chain named with others), and weighed against the odds of each role being the
+    # one seen alone (see lone_role_log_odds) by how uncertain that level is.
+    chain_inf = np.bincount(chain, w_inf, minlength=n_local)[chain]
+    lone_chain = chain_inf == 0
+    lone_row = lone_chain[local]
+    known_row = informed | (chain_inf[local] >= MIN_INFORMED_SAMPLES)
+    lone_sd2 = np.full(n_local, options.name_lone_level_sd_m**2)
     marker = np.full(n_local, -1, dtype=np.int64)
     cost_out = np.full(n_local, np.inf)
     conflict = np.zeros(n_local, dtype=bool)
@@ -546,6 +654,17 @@ def _name_participant(
         centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)[:, 0]
         fwd = fwd_raw - np.nan_to_num(centre)[frame_row]
         del num, den, centre
+        if iteration > 0 and lone_row.any():
+            near = _level_between_anchors(
+                frame_row, est, good & known_row, frame_row[lone_row], n_frames
+            )
+            if near is not None:
+                lat[lone_row] = -sign * (d_row[lone_row] - near[0])
+                drift = 1.0 - np.exp(-near[1] / (LEVEL_DRIFT_TIME_S * capture.frame_rate))
+                sd2 = np.bincount(
+                    chain[local[lone_row]], drift**2, minlength=n_local
+                ) / np.maximum(np.bincount(chain[local[lone_row]], minlength=n_local), 1)
+                lone_sd2 = options.name_lone_level_sd_m**2 * np.maximum(sd2[chain], 0.05)
         cost = np.zeros((n_local, n_roles))
         fit = np.zeros((n_local, n_roles))
         for dim, x in enumerate((lat, None, fwd)):
@@ -565,10 +684,10 @@ def _name_participant(
             fit += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
         cost = np.maximum(cost, 0.0)
         fit = np.maximum(fit, 0.0)
-        if chained.any():
-            cost = _pooled_cost(cost, fit, w, w_inf, chain, chained)
+        cost = _pooled_cost(cost, fit, w, w_inf, chain)
         # Even alone, a fragment far from every role (all frames counted) is no marker.
         fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)
+        cost[lone_chain] += 2.0 * lone_sd2[lone_chain, None] * lone_log_odds
         marker[:] = -1
         conflict[:] = False
         misfit[:] = False

@@ -113,6 +113,16 @@ class LabelingOptions:
         of its participant ended, within ``name_continuity_distance_m`` (twice that
         across the longest gap) of where that one was heading, continues that marker
         and is named with it.
+    name_reappear_gap_s, name_reappear_lateral_m, name_reappear_height_m
+        A walker seen through one marker, then hidden entirely for at most
+        ``name_reappear_gap_s``, then seen through one marker again within
+        ``name_reappear_lateral_m`` across the lane and ``name_reappear_height_m`` in
+        height, is seen through the same marker (the two fragments are named together).
+    name_lone_level_sd_m
+        How far (standard deviation) a walker's level across the lane may drift from
+        where it was last known, long after (it grows to this over about a second):
+        for a marker only ever seen alone it weighs how often each marker is seen
+        alone in the trial against that marker's offset. 0 turns that prior off.
     name_min_rn_separation_m, name_rn_reset_separation_m
         When a participant's R and N templates come closer laterally than the first,
         they are set apart by the second (N is 6-8 cm from R towards the neck).
@@ -165,6 +175,10 @@ class LabelingOptions:
     name_centre_long_window_s: float = 1.5
     name_continuity_gap_s: float = 0.25
     name_continuity_distance_m: float = 0.05
+    name_reappear_gap_s: float = 2.0
+    name_reappear_lateral_m: float = 0.12
+    name_reappear_height_m: float = 0.04
+    name_lone_level_sd_m: float = 0.08
     name_min_rn_separation_m: float = 0.04
     name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12
@@ -197,6 +211,9 @@ class LabelingOptions:
             "jump_distance_m",
             "name_continuity_gap_s",
             "name_continuity_distance_m",
+            "name_reappear_gap_s",
+            "name_reappear_lateral_m",
+            "name_reappear_height_m",
         )
         for name in positive:
             value = getattr(self, name)
@@ -207,4 +224,9 @@ class LabelingOptions:
             raise ConfigError(
                 f"Expected body_height_range_m = (low, high) with low < high, "
                 f"but got {self.body_height_range_m!r}."
+            )
+        if not self.name_lone_level_sd_m >= 0:
+            raise ConfigError(
+                f"Expected name_lone_level_sd_m >= 0 (0 turns the prior off), "
+                f"but got {self.name_lone_level_sd_m!r}."
             )

@@ -120,25 +120,36 @@ def test_chain_pools_the_evidence_of_its_fragments():
     Fragment 0: 300 samples, all seen with other markers, clearly L. Fragment 1: 600
     samples, all alone, a little closer to N than to L. Chained, both read L: the
     informed samples count five times more than the lone ones. Fragment 2, not
-    chained, keeps its own costs.
+    chained and all alone, keeps its own costs. Fragment 3, not chained, fits L on its
+    100 informed samples and N on its 200 lone ones (the level guessed wrong): its own
+    informed samples win too.
     """
     from crowdmocap.labeling.naming import _chains, _pooled_cost
 
     cost = np.array(
-        [[0.09, 0.001, 0.09, 0.05], [0.09, 0.03, 0.09, 0.02], [0.09, 0.03, 0.09, 0.02]]
+        [
+            [0.09, 0.001, 0.09, 0.05],
+            [0.09, 0.03, 0.09, 0.02],
+            [0.09, 0.03, 0.09, 0.02],
+            [0.09, (100 * 0.002 + 200 * 0.09) / 300, 0.09, (100 * 0.09 + 200 * 0.002) / 300],
+        ]
     )
-    w = np.array([300.0, 600.0, 600.0])
-    w_inf = np.array([300.0, 0.0, 0.0])
+    w = np.array([300.0, 600.0, 600.0, 300.0])
+    w_inf = np.array([300.0, 0.0, 0.0, 100.0])
     fit = cost * (w_inf / w)[:, None]
-    chain = _chains(np.array([-1, 0, -1]), np.array([0, 310, 0]))
-    assert chain.tolist() == [0, 0, 2]
-    chained = np.bincount(chain, minlength=3)[chain] >= 2
-    pooled = _pooled_cost(cost, fit, w, w_inf, chain, chained)
+    fit[3] = np.array([0.09, 0.002, 0.09, 0.09]) * (100 / 300)
+    chain = _chains(np.array([-1, 0, -1, -1]), np.array([0, 310, 0, 0]))
+    assert chain.tolist() == [0, 0, 2, 3]
+    pooled = _pooled_cost(cost, fit, w, w_inf, chain)
     assert np.argmin(pooled[1]) == 1  # L
     np.testing.assert_allclose(pooled[0], pooled[1])
     np.testing.assert_allclose(pooled[2], cost[2])
     # The pooled cost is the weighted mean: (300 * 0.001 + 0.2 * 600 * 0.03) / 420.
     assert pooled[1, 1] == pytest.approx((300 * 0.001 + 0.2 * 600 * 0.03) / 420)
+    # All samples: N looks best; informed first: L, (100 * 0.002 + 0.2 * 200 * 0.09) / 140.
+    assert np.argmin(cost[3]) == 3
+    assert np.argmin(pooled[3]) == 1
+    assert pooled[3, 1] == pytest.approx((100 * 0.002 + 0.2 * 200 * 0.09) / 140)
 
 
 def test_short_ghost_does_not_split_a_walker_into_two_groups():
@@ -227,3 +238,160 @@ def test_a_resuming_marker_links_two_tracks_that_a_ghost_made_overlap():
     pick = (joined.before == 0) & (joined.after == 1)
     assert pick.sum() == 1
     assert joined.cost[pick][0] == pytest.approx(links.distance[0])
+
+
+def _reappearance_scene(lateral_after: float, *, seen_between: bool = False) -> Capture:
+    """One walker at 1 m/s: H and L on frames 0-249, L alone on 250-299, nobody on
+    300-419, then one marker alone from frame 420, ``lateral_after`` across from L
+    (point 2). With ``seen_between`` the head shows on frames 350-360 (point 3)."""
+    n = 600
+    x = np.arange(n) / RATE
+    dense = np.full((n, 4, 3), np.nan)
+    dense[:250, 0] = np.column_stack((x, np.full(n, 0.1), np.full(n, 1.7)))[:250]
+    dense[:300, 1] = np.column_stack((x, np.full(n, 0.2), np.full(n, 1.4)))[:300]
+    dense[420:, 2] = np.column_stack((x, np.full(n, 0.2 - lateral_after), np.full(n, 1.41)))[420:]
+    if seen_between:
+        dense[350:361, 3] = np.column_stack((x, np.full(n, 0.1), np.full(n, 1.7)))[350:361]
+    return _capture(dense)
+
+
+def _taken_over(cap: Capture, **kw: float) -> dict[int, int]:
+    """Point -> point it takes over from (only the fragments that take over)."""
+    from crowdmocap.labeling.continuity import reappearances
+
+    options = {"max_gap_s": 2.0, "max_lateral_m": 0.12, "max_height_m": 0.04} | kw
+    frags = np.arange(cap.n_fragments)
+    samples = cap.samples
+    out = reappearances(cap, frags, samples[:, 1], samples[:, 2], **options)
+    point = cap.fragment_point
+    return {int(point[f]): int(point[g]) for f, g in enumerate(out.tolist()) if g >= 0}
+
+
+def test_reappearance_takes_over_the_marker_last_seen():
+    """The walker hidden 1 s reappears through one marker 3 cm from where L was: L.
+
+    Not when it reappears 0.3 m across (the other shoulder), nor when it was hidden
+    longer than ``max_gap_s``, nor at another height, nor when part of the walker was
+    seen in between (then the last marker seen is not L).
+    """
+    assert _taken_over(_reappearance_scene(0.03)) == {2: 1}
+    assert _taken_over(_reappearance_scene(0.3)) == {}
+    assert _taken_over(_reappearance_scene(0.03), max_gap_s=0.5) == {}
+    assert _taken_over(_reappearance_scene(0.03), max_height_m=0.005) == {}
+    assert 1 not in _taken_over(_reappearance_scene(0.03, seen_between=True)).values()
+
+
+def test_reappearance_needs_both_ends_alone():
+    """L is last seen together with the head (both end on frame 299): no taking over."""
+    n = 600
+    x = np.arange(n) / RATE
+    both = np.full((n, 3, 3), np.nan)
+    both[:300, 0] = np.column_stack((x, np.full(n, 0.1), np.full(n, 1.7)))[:300]
+    both[:300, 1] = np.column_stack((x, np.full(n, 0.2), np.full(n, 1.4)))[:300]
+    both[420:, 2] = np.column_stack((x, np.full(n, 0.19), np.full(n, 1.4)))[420:]
+    assert _taken_over(_capture(both)) == {}
+
+
+def test_lone_role_log_odds():
+    """Markers seen alone were L 100 times, never the others: the others are 50 times
+    less likely (smoothed by one sample and 1 % of the total per role, capped at 50).
+    Equal counts or no counts: no preference."""
+    from crowdmocap.labeling.naming import lone_role_log_odds
+
+    np.testing.assert_allclose(
+        lone_role_log_odds(np.array([0, 100, 0, 0])), np.log(50) * np.array([1, 0, 1, 1])
+    )
+    share = np.array([30, 100, 0, 10]) + 1 + 1.4
+    np.testing.assert_allclose(
+        lone_role_log_odds(np.array([30, 100, 0, 10])),
+        np.log(np.minimum(share.max() / share, 50)),
+    )
+    assert np.all(lone_role_log_odds(np.array([5, 5, 5, 5])) == 0)
+    assert np.all(lone_role_log_odds(np.zeros(4, dtype=int)) == 0)
+
+
+def test_level_between_anchors_interpolates_the_nearest_known_frames():
+    """Anchors on frames 10 (two samples, mean 0.1) and 20 (0.3): frame 15 reads 0.2,
+    5 frames from either; frame 30 holds 0.3, 10 frames from the last anchor. A sample
+    that is no anchor (0.9 on frame 15) counts for nothing."""
+    from crowdmocap.labeling.naming import _level_between_anchors
+
+    frame = np.array([10, 10, 15, 20])
+    level = np.array([0.05, 0.15, 0.9, 0.3])
+    anchor = np.array([True, True, False, True])
+    value, distance = _level_between_anchors(frame, level, anchor, np.array([15, 30, 10]), 40)
+    np.testing.assert_allclose(value, [0.2, 0.3, 0.1])
+    assert distance.tolist() == [5, 10, 0]
+    assert _level_between_anchors(frame, level, np.zeros(4, dtype=bool), frame, 40) is None
+
+
+def _hidden_lone_left_shoulder_scene() -> tuple[Capture, OvalLane, int]:
+    """Three walkers on an oval; walker 0 is seen only through L from 6 s to 12 s.
+
+    It drifts 0.3 m towards its left (0.24 m by 8 s), is hidden entirely from 8 s to
+    9 s, and is seen through L alone again from 9 s to 12 s, then hidden for 0.5 s
+    before all its markers come back. Judged against the body centre of the frames
+    around, the second lone stretch (no continuation on either side) sits where N
+    would be.
+    """
+    rng = np.random.default_rng(4)
+    lane = OvalLane(straight_length=1.65, radius=1.69)
+    n_frames = round(16 * RATE)
+    t = np.arange(n_frames) / RATE
+    s = 0.8 * t[:, None] + lane.length * np.arange(3)[None, :] / 3
+    d = np.zeros((n_frames, 3))
+    d[:, 0] = np.interp(t, [0, 6.5, 8, 9, 11, 11.5, 16], [0, 0, 0.24, 0.3, 0.3, 0, 0])
+    pos = bodies(s, d, lane, 1.0, np.array([1.35, 1.42, 1.48]))
+    pos += rng.normal(0, 0.002, pos.shape)
+    for role in (0, 2, 3):  # only L (index 1) is seen
+        pos[(t >= 6.0) & (t < 12.0), 0, role] = np.nan
+    lost = round(6.0 * RATE) - 5
+    pos[lost : lost + 5, 0, 1] = np.nan  # L lost for 5 frames as the others vanish
+    pos[(t >= 8) & (t < 9), 0, 1] = np.nan
+    pos[(t >= 12) & (t < 12.5), 0] = np.nan
+    return _capture(pos.reshape(n_frames, 12, 3)), lane, round(9 * RATE)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        pytest.param({}, id="defaults"),
+        pytest.param({"name_lone_level_sd_m": 0.0}, id="no-prior"),
+        pytest.param({"name_reappear_gap_s": 0.3}, id="no-reappearance"),
+        pytest.param({"name_lone_level_sd_m": 0.0, "name_reappear_gap_s": 0.3}, id="neither"),
+    ],
+)
+def test_lone_left_shoulder_after_hiding_is_named_l(options: dict[str, float]):
+    """The second lone stretch is L, by any of three readings.
+
+    The walker reappears through the marker it was last seen by, 3 cm across (the two
+    fragments are named together); lone markers whose name is known are all L (the
+    prior); and read against the level of the nearest frames where the body is known
+    (the first lone stretch, named L with the markers seen before it), it sits where
+    L does. Against the body centre of the frames around (the level interpolated from
+    6 s to 12.5 s) it sat where N would: with that reading and neither of the other
+    two it was named N.
+    """
+    cap, lane, first = _hidden_lone_left_shoulder_scene()
+    result = label_capture(cap, lane, n_participants=3, options=LabelingOptions(**options))
+    c = result.capture
+    f = np.flatnonzero((c.fragment_point == 1) & (c.fragment_start == first))
+    assert f.size == 1
+    assert result.status[f[0]] == STATUS_LABELED
+    assert int(result.marker[f[0]]) == 1  # L
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"name_reappear_gap_s": 0.0}, "name_reappear_gap_s > 0"),
+        ({"name_reappear_lateral_m": -0.1}, "name_reappear_lateral_m > 0"),
+        ({"name_lone_level_sd_m": -0.01}, "name_lone_level_sd_m >= 0"),
+    ],
+)
+def test_continuity_options_are_validated(changes: dict[str, float], match: str) -> None:
+    """A bad value is refused, naming the option."""
+    from crowdmocap.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        LabelingOptions(**changes)
