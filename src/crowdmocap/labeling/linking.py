@@ -7,7 +7,9 @@ matching) picks the links: a group end takes at most one successor and a group s
 most one predecessor. A gap is bridged by following the crowd's velocity field or by
 the group's own velocity (the paper's linear extrapolation), whichever fits the link
 better (``link_predictor="either"``; ``"flow"`` or ``"linear"`` for one of them); a
-link that would make a walker pass a neighbour in single file costs extra.
+link that would make a walker pass a neighbour in single file costs extra, and two links
+that together make two neighbours hidden at once swap places are exchanged for the
+crossed pair when it costs at most that much more.
 """
 
 from __future__ import annotations
@@ -323,6 +325,78 @@ def _match(
     return match[before] == after
 
 
+def _keep_single_file_order(
+    tracks: GroupTracks,
+    cand: LinkCandidates,
+    chosen: NDArray[np.bool_],
+    penalty: float,
+    *,
+    min_separation_m: float = 0.1,
+    reach_m: float = 1.5,
+    max_rounds: int = 5,
+) -> NDArray[np.bool_]:
+    """Undo pairs of links that swap two neighbours in single file.
+
+    Two chosen links ``a1 -> b1`` and ``a2 -> b2`` whose gaps overlap in time, where
+    ``a1`` is ahead of ``a2`` when both were last seen together and ``b1`` behind
+    ``b2`` when both are first seen together (by ``min_separation_m`` at least, within
+    ``reach_m``), make the two walkers pass each other while hidden. The crossed pair
+    ``a1 -> b2``, ``a2 -> b1`` replaces them when both are candidates and together
+    cost at most ``penalty`` more (walkers in single file rarely pass; each link is
+    scored alone, so the matching cannot see this).
+    """
+    chosen = chosen.copy()
+    n = tracks.n_groups
+    row_of = {int(k): i for i, k in enumerate((cand.before * n + cand.after).tolist())}
+    period = tracks.period
+    for _ in range(max_rounds):
+        rows = np.flatnonzero(chosen)
+        a, b = cand.before[rows], cand.after[rows]
+        end_a, start_b = tracks.stop[a] - 1, tracks.start[b]
+        gapped = end_a < start_b
+        rows, a, b, end_a, start_b = (x[gapped] for x in (rows, a, b, end_a, start_b))
+        i, j = np.nonzero(
+            (end_a[:, None] < start_b[None, :]) & (end_a[None, :] < start_b[:, None])
+        )
+        keep = i < j
+        i, j = i[keep], j[keep]
+        fa = np.minimum(end_a[i], end_a[j])
+        fb = np.maximum(start_b[i], start_b[j])
+        seen = (
+            (tracks.start[a[i]] <= fa)
+            & (tracks.start[a[j]] <= fa)
+            & (tracks.stop[b[i]] > fb)
+            & (tracks.stop[b[j]] > fb)
+        )
+        i, j, fa, fb = i[seen], j[seen], fa[seen], fb[seen]
+        rel_a = circular_difference(tracks.s_at(a[i], fa), tracks.s_at(a[j], fa), period)
+        rel_b = circular_difference(tracks.s_at(b[i], fb), tracks.s_at(b[j], fb), period)
+        sep_a, sep_b = np.abs(rel_a), np.abs(rel_b)
+        swapped = (
+            (np.sign(rel_a) != np.sign(rel_b))
+            & (sep_a >= min_separation_m)
+            & (sep_b >= min_separation_m)
+            & (sep_a <= reach_m)
+            & (sep_b <= reach_m)
+        )
+        changed = False
+        for x, y in zip(i[swapped].tolist(), j[swapped].tolist(), strict=True):
+            rx, ry = int(rows[x]), int(rows[y])
+            if not (chosen[rx] and chosen[ry]):
+                continue  # one of the two was already undone this round
+            cx = row_of.get(int(a[x]) * n + int(b[y]))
+            cy = row_of.get(int(a[y]) * n + int(b[x]))
+            if cx is None or cy is None:
+                continue
+            if cand.cost[cx] + cand.cost[cy] <= cand.cost[rx] + cand.cost[ry] + penalty:
+                chosen[[rx, ry]] = False
+                chosen[[cx, cy]] = True
+                changed = True
+        if not changed:
+            break
+    return chosen
+
+
 def link_groups(
     tracks: GroupTracks,
     keep: IntArray,
@@ -370,6 +444,8 @@ def link_groups(
     )
     n = tracks.n_groups
     chosen = _match(n, cand.before, cand.after, cand.cost, cost0)
+    if options.link_order_penalty_m > 0:
+        chosen = _keep_single_file_order(tracks, cand, chosen, options.link_order_penalty_m)
     nxt = np.full(n, -1, dtype=np.int64)
     prv = np.full(n, -1, dtype=np.int64)
     rows = np.flatnonzero(chosen)

@@ -7,6 +7,7 @@ import numpy as np
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling import LabelingOptions, label_capture
 from crowdmocap.labeling.linking import _match, estimate_participant_count
+from crowdmocap.labeling.tracks import GroupTracks
 
 from ._metrics import score_scene
 from ._scenes import make_scene, single_file
@@ -106,3 +107,64 @@ def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
     assert either.before.tolist() == [0]
     assert either.after.tolist() == [1]
     assert either.cost[0] < 0.01
+
+
+def _four_tracks() -> GroupTracks:
+    """Two walkers 0.5 m apart, seen on frames 0-99 (tracks 0 ahead, 1 behind) and
+    again on 200-299 (2 ahead, 3 behind), moving 0.01 m per frame."""
+    start = np.array([0, 0, 200, 200])
+    stop = start + 100
+    s0 = np.array([1.0, 0.5, 3.0, 2.5])
+    s = np.concatenate([s0[g] + 0.01 * np.arange(100) for g in range(4)])
+    return GroupTracks(
+        start=start,
+        stop=stop,
+        offset=np.arange(5) * 100,
+        s=s,
+        d=np.zeros(400),
+        count=np.full(400, 4),
+        n_samples=np.full(4, 400),
+        period=LANE.length,
+    )
+
+
+def test_links_swapping_neighbours_are_undone():
+    """Scored alone, the links 0 -> 3 and 1 -> 2 are cheapest: the walker ahead would
+    come back behind. The crossed pair (0 -> 2, 1 -> 3) costs 0.4 more in all: within
+    a penalty of 0.5 it replaces them, not within 0.3, nor when one of the crossed
+    links is no candidate."""
+    from crowdmocap.labeling.linking import LinkCandidates, _keep_single_file_order
+
+    tracks = _four_tracks()
+    cand = LinkCandidates(
+        before=np.array([0, 1, 0, 1]),
+        after=np.array([3, 2, 2, 3]),
+        cost=np.array([0.1, 0.1, 0.3, 0.3]),
+        gap_s=np.full(4, 100 / 120),
+    )
+    chosen = np.array([True, True, False, False])
+    undone = _keep_single_file_order(tracks, cand, chosen, 0.5)
+    assert undone.tolist() == [False, False, True, True]
+    assert _keep_single_file_order(tracks, cand, chosen, 0.3).tolist() == chosen.tolist()
+    partial = LinkCandidates(cand.before[:3], cand.after[:3], cand.cost[:3], cand.gap_s[:3])
+    assert _keep_single_file_order(tracks, partial, chosen[:3], 0.5).tolist() == [
+        True,
+        True,
+        False,
+    ]
+
+
+def test_links_keeping_the_order_are_left_alone():
+    """The chosen links 0 -> 2 and 1 -> 3 keep the order: nothing changes, even if the
+    crossed pair is cheaper (the matching already weighed it)."""
+    from crowdmocap.labeling.linking import LinkCandidates, _keep_single_file_order
+
+    cand = LinkCandidates(
+        before=np.array([0, 1, 0, 1]),
+        after=np.array([2, 3, 3, 2]),
+        cost=np.array([0.3, 0.3, 0.1, 0.1]),
+        gap_s=np.full(4, 100 / 120),
+    )
+    chosen = np.array([True, True, False, False])
+    kept = _keep_single_file_order(_four_tracks(), cand, chosen, 0.5)
+    assert kept.tolist() == chosen.tolist()
