@@ -609,6 +609,7 @@ def _name_participant(
     est_f = fwd_raw
     wgt = np.ones(rows.size)
     good = np.zeros(rows.size, dtype=bool)  # rows named (none yet)
+    head = np.zeros(rows.size, dtype=bool)  # rows named H (known by their height)
     w = np.maximum(np.bincount(local, minlength=n_local).astype(np.float64), 1)
     # Per-fragment moments of the height (does not change between rounds).
     m_z = np.bincount(local, zr, minlength=n_local) / w
@@ -633,9 +634,10 @@ def _name_participant(
     )
     alone_limit = (options.name_alone_misfit_factor * options.name_max_misfit_m) ** 2
     # Chains never seen with another marker: read against the level of the nearest
-    # frames where the body is known (a marker seen with others, or alone but in a
-    # chain named with others), and weighed against the odds of each role being the
-    # one seen alone (see lone_role_log_odds) by how uncertain that level is.
+    # frames where the body is known (a marker seen with others, alone but in a chain
+    # named with others, or the head, known by its height), and weighed against the
+    # odds of each role being the one seen alone (see lone_role_log_odds) by how
+    # uncertain that level is.
     chain_inf = np.bincount(chain, w_inf, minlength=n_local)[chain]
     lone_chain = chain_inf == 0
     lone_row = lone_chain[local]
@@ -656,7 +658,7 @@ def _name_participant(
         del num, den, centre
         if iteration > 0 and lone_row.any():
             near = _level_between_anchors(
-                frame_row, est, good & known_row, frame_row[lone_row], n_frames
+                frame_row, est, good & (known_row | head), frame_row[lone_row], n_frames
             )
             if near is not None:
                 lat[lone_row] = -sign * (d_row[lone_row] - near[0])
@@ -749,5 +751,6 @@ def _name_participant(
         est = np.where(good, d_row + sign * template[safe, 0], d_row)
         est_f = np.where(good, fwd_raw - template[safe, 2], fwd_raw)
         wgt = good.astype(np.float64) + 1e-3
+        head = role_row == 0
         del lat, fwd, safe, role_row
     return marker, cost_out, conflict, misfit
