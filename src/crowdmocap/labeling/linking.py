@@ -25,6 +25,7 @@ from scipy.sparse.csgraph import min_weight_full_bipartite_matching
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray, circular_difference
 from crowdmocap.labeling.continuity import continuation_pairs
+from crowdmocap.labeling.extensions import TrackExtensions
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, alive_table, order_crossings
 
@@ -145,6 +146,10 @@ class Linking:
 #: than one body wears.
 MAX_CROWDED_OVERLAP = 0.25
 
+#: Longest time (s) between where a walker was last seen (a track's extension) and a
+#: link's start over which the link is scored from there.
+EXTENDED_GAP_S = 0.5
+
 
 def _candidate_pairs(
     tracks: GroupTracks, keep: IntArray, frame_rate: float, options: LabelingOptions
@@ -203,18 +208,34 @@ def score_candidates(
     *,
     gate_scale: float = 1.0,
     continuity: ContinuityLinks | None = None,
+    extensions: TrackExtensions | None = None,
 ) -> LinkCandidates:
     """Score every plausible link between the tracks ``keep``.
 
-    A pair in ``continuity`` costs at most its marker's resume distance.
+    A pair in ``continuity`` costs at most its marker's resume distance. With
+    ``extensions``, a gap is scored from where the walker was last seen (see
+    :mod:`crowdmocap.labeling.extensions`) when that is at most
+    :data:`EXTENDED_GAP_S` before the link's start: over a short time the predictions
+    hold, and a link that would need the walker to run is out of the gate. (From
+    further, in stop-and-go, a prediction from the short piece is no better than one
+    from the track's end.)
     """
     a, b = _candidate_pairs(tracks, keep, frame_rate, options)
     period = tracks.period
     end_a = tracks.stop[a] - 1
     start_b = tracks.start[b]
+    extended = np.zeros(a.size, dtype=bool)
+    if extensions is not None:
+        last = extensions.last[a]
+        extended = (
+            (last > end_a) & (last < start_b) & (start_b - last <= EXTENDED_GAP_S * frame_rate)
+        )
+        end_a = np.where(extended, last, end_a)
     gap_frames = start_b - end_a - 1
     gap_s = gap_frames / frame_rate
     s_end = tracks.s_at(a, end_a)
+    if extensions is not None:
+        s_end = np.where(extended, extensions.s[a], s_end)
     s_start = tracks.s_at(b, start_b)
     # Quick gate before predicting: walkers move at most ~2 m/s.
     rough = np.abs(circular_difference(s_start, s_end, period))
@@ -409,6 +430,7 @@ def link_groups(
     forced: tuple[tuple[int, int], ...] = (),
     forbidden: tuple[tuple[int, int], ...] = (),
     continuity: ContinuityLinks | None = None,
+    extensions: TrackExtensions | None = None,
 ) -> Linking:
     """Link the tracks ``keep`` into chains by a global assignment.
 
@@ -432,6 +454,9 @@ def link_groups(
         Track pairs that must (must not) end in the same chain.
     continuity
         Track pairs joined by a resuming marker (:func:`continuity_links`).
+    extensions
+        Where each track's walker was last seen
+        (:func:`~crowdmocap.labeling.extensions.track_extensions`).
 
     Returns
     -------
@@ -440,7 +465,14 @@ def link_groups(
     """
     cost0 = options.link_no_link_cost_m if no_link_cost is None else no_link_cost
     cand = score_candidates(
-        tracks, keep, flow, frame_rate, options, gate_scale=gate_scale, continuity=continuity
+        tracks,
+        keep,
+        flow,
+        frame_rate,
+        options,
+        gate_scale=gate_scale,
+        continuity=continuity,
+        extensions=extensions,
     )
     n = tracks.n_groups
     chosen = _match(n, cand.before, cand.after, cand.cost, cost0)

@@ -23,6 +23,7 @@ from crowdmocap.labeling.assignment import (
     assign_fragments,
     build_participant_tracks,
 )
+from crowdmocap.labeling.extensions import track_extensions
 from crowdmocap.labeling.ghosts import (
     implausible_fragments,
     short_fragments,
@@ -43,6 +44,9 @@ from crowdmocap.labeling.overrides import Overrides
 from crowdmocap.labeling.tracks import GroupTracks, build_flow_field, build_group_tracks
 
 __all__ = ["label_capture", "participant_ids"]
+
+#: Shortest track (s) that may extend a kept track (see ``labeling.extensions``).
+SPARE_MIN_DURATION_S = 0.1
 
 
 def participant_ids(n: int) -> tuple[str, ...]:
@@ -195,6 +199,9 @@ def label_capture(
 
     # Linking: one global assignment (optionally re-run with wider gates, see options).
     continuity = continuity_links(cap, group, tracks, keep, options)
+    # Short pieces (too short to link, no ghosts) say where a walker still was.
+    spare = np.setdiff1d(np.flatnonzero(~static & (duration >= SPARE_MIN_DURATION_S)), keep)
+    extensions = track_extensions(tracks, keep, spare, rate)
     linking = link_groups(
         tracks,
         keep,
@@ -203,6 +210,7 @@ def label_capture(
         options,
         forbidden=track_pairs(forbid),
         continuity=continuity,
+        extensions=extensions,
     )
     # Nobody seen for a while: the chains on both sides are linked in single-file order.
     linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
@@ -232,6 +240,7 @@ def label_capture(
             gate_scale=scale,
             forbidden=track_pairs(forbid),
             continuity=continuity,
+            extensions=extensions,
         )
         linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
     chain = linking.chain
