@@ -266,6 +266,14 @@ def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) 
         out = np.where(enough, mean, out)
     short = _smooth_columns(values, weight, halves[0])
     enough = (_window_sum(weight, halves[0]) >= need) & np.isfinite(short)
+    # A burst of frames showing two markers or more, too short for the window, still
+    # says where the body is then (the markers' relative offsets): its own short mean.
+    burst_half = max(1, halves[0] // 10)
+    burst = _smooth_columns(values, weight, burst_half)
+    own = ~enough & (weight >= 2.0) & np.isfinite(burst)
+    short = np.where(own, burst, short)
+    out = np.where(own, burst, out)
+    enough |= own
     frames = np.arange(values.shape[0])
     for c in np.flatnonzero(enough.any(axis=0) & ~enough.all(axis=0)).tolist():
         ok = enough[:, c]

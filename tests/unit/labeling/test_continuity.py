@@ -202,6 +202,26 @@ def test_body_level_across_a_lone_stretch_is_interpolated_in_time():
     assert centre[280] > 0.25
 
 
+def test_a_short_burst_of_two_markers_sets_the_level_then():
+    """Level known on frames 0-99 and 500-599 (0 m, four markers); on frames 300-309 two
+    markers are seen together, at 0.3 m. The burst is too short to fill the 121-frame
+    window, but it says where the body is then: 0.3 m on the burst (not the 0 m
+    interpolated from the long stretches), and the level runs to it and back."""
+    from crowdmocap.labeling.naming import _adaptive_centre
+
+    n = 600
+    values = np.zeros((n, 1))
+    values[300:310, 0] = 0.3
+    weight = np.zeros((n, 1))
+    weight[:100, 0] = weight[500:, 0] = 12.0
+    weight[300:310, 0] = 2.0
+    centre = _adaptive_centre(values, weight, [60, 180, 720, n])[:, 0]
+    np.testing.assert_allclose(centre[300:310], 0.3, atol=1e-12)
+    assert 0.0 < centre[200] < 0.3
+    assert 0.0 < centre[400] < 0.3
+    np.testing.assert_allclose(centre[:40], 0.0, atol=1e-12)
+
+
 def test_a_resuming_marker_links_two_tracks_that_a_ghost_made_overlap():
     """Track A: a walker's L on frames 0-99 and a ghost left where L was at frame 90,
     static, until frame 130. Track B: the same L again from frame 105.
