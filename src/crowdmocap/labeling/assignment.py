@@ -247,10 +247,16 @@ def assign_fragments(
             shift > options.assign_max_drift_ratio * moved
         )
         drift[:, j] = np.where(stays, np.inf, shift)
+    # A long fragment's offset from the centre changes with the markers seen beside it
+    # (the centre is theirs): its allowed drift grows with its duration.
+    drift_limit = (
+        options.assign_max_drift_m
+        + options.assign_drift_growth_m_per_s * capture.fragment_length / capture.frame_rate
+    )
     ok = (
         (means < options.assign_mean_distance_m)
         & (maxes < options.assign_max_distance_m)
-        & (drift < options.assign_max_drift_m)
+        & (drift < drift_limit[:, None])
     )
     score = np.where(ok, means, np.inf)
     order = np.argsort(score, axis=1)

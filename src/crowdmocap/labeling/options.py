@@ -126,9 +126,12 @@ class LabelingOptions:
     name_min_rn_separation_m, name_rn_reset_separation_m
         When a participant's R and N templates come closer laterally than the first,
         they are set apart by the second (N is 6-8 cm from R towards the neck).
-    assign_max_drift_m
+    assign_max_drift_m, assign_drift_growth_m_per_s
         A fragment whose offset along the lane from the participant's centre changes by
-        more than this between its first and last sample does not move with them.
+        more than ``assign_max_drift_m``, plus ``assign_drift_growth_m_per_s`` per second
+        the fragment lasts, between its first and last sample does not move with them
+        (the centre of a walker seen through changing markers moves by centimetres
+        against any one of them).
     assign_max_drift_ratio, assign_min_relative_drift_m
         Neither does a fragment whose offset changes by more than
         ``assign_min_relative_drift_m`` and by more than this share of the distance the
@@ -182,6 +185,7 @@ class LabelingOptions:
     name_min_rn_separation_m: float = 0.04
     name_rn_reset_separation_m: float = 0.07
     assign_max_drift_m: float = 0.12
+    assign_drift_growth_m_per_s: float = 0.02
     assign_max_drift_ratio: float = 0.7
     assign_min_relative_drift_m: float = 0.04
 

@@ -83,3 +83,38 @@ def test_options_import_is_cheap_and_public_names_resolve():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.split()
     assert out == ["False", "False", "True", "True"]
+
+
+def _drifting_marker(
+    seconds: float, drift_m: float, speed: float
+) -> tuple[Capture, ParticipantTracks]:
+    """A walker at ``speed`` m/s and one marker whose offset from its centre goes from
+    +``drift_m / 2`` to ``-drift_m / 2`` over ``seconds`` (the centre, the mean of the
+    markers seen, moves against it as the others come and go)."""
+    n_frames = round(seconds * 120)
+    s = 1.0 + speed * np.arange(n_frames) / 120
+    offset = np.linspace(drift_m / 2, -drift_m / 2, n_frames)
+    dense = np.full((n_frames, 1, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(s + offset, np.zeros(n_frames))
+    dense[:, :, 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0"], 120.0, units="m")
+    ptracks = ParticipantTracks(
+        s[:, None], np.zeros((n_frames, 1)), np.ones((n_frames, 1), bool), LANE.length
+    )
+    return cap, ptracks
+
+
+def test_drift_allowed_grows_with_the_fragment_duration():
+    """A 6 s marker drifting 0.15 m against its walker's centre is the walker's
+    (0.12 m + 0.02 m/s x 6 s = 0.24 m allowed); over 0.5 s the same drift is not
+    (0.13 m allowed; the walker at 1 m/s moves far more, so the marker does not stay
+    put), nor over 6 s without the growth."""
+    for seconds, speed, options, expected in (
+        (6.0, 0.3, LabelingOptions(), 0),
+        (0.5, 1.0, LabelingOptions(), -1),
+        (0.5, 1.0, LabelingOptions(assign_max_drift_m=0.2), 0),
+        (6.0, 0.3, LabelingOptions(assign_drift_growth_m_per_s=0.0), -1),
+    ):
+        cap, ptracks = _drifting_marker(seconds, 0.15, speed)
+        result = assign_fragments(cap, SampleTable.build(cap, LANE), ptracks, options)
+        assert result.participant.tolist() == [expected], (seconds, options)
