@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -120,8 +121,23 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--keep", type=Path, help="keep the trials in this folder")
     args = parser.parse_args()
-    folder = args.keep or Path(tempfile.mkdtemp(prefix="crowdmocap-acceptance-"))
-    folder.mkdir(parents=True, exist_ok=True)
+    if args.keep is not None:
+        args.keep.mkdir(parents=True, exist_ok=True)
+        return _run(args, args.keep)
+    # Without --keep the trials (up to 0.5 GB each) are removed one by one as they are
+    # graded, and the folder at the end.
+    with tempfile.TemporaryDirectory(prefix="crowdmocap-acceptance-") as tmp:
+        return _run(args, Path(tmp))
+
+
+def _remove_trial(folder: Path, name: str, seed: int) -> None:
+    stem = folder / f"{name}-{seed}"
+    stem.with_suffix(".c3d").unlink(missing_ok=True)
+    for suffix in (".truth", ".out"):
+        shutil.rmtree(stem.with_suffix(suffix), ignore_errors=True)
+
+
+def _run(args: argparse.Namespace, folder: Path) -> int:
     print(
         f"{'trial':<22} {'seed':>4} {'loss':>5} {'part.':>7} {'name':>7} {'ghosts':>6} "
         f"{'mean mm':>8} {'max mm':>7} {'found':>6} {'level':>6} {'time':>6}  verdict"
@@ -130,6 +146,8 @@ def main() -> int:
     for name in args.only:
         for seed in range(1, args.seeds + 1):
             row = run_trial(name, seed, folder)
+            if args.keep is None:
+                _remove_trial(folder, name, seed)
             if "error" in row:
                 print(f"{name:<22} {seed:>4} ERROR {row['error']}")
                 failed += 1
