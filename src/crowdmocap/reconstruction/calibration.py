@@ -32,7 +32,12 @@ __all__ = ["Calibration", "calibrate", "fill_ends_in_turn"]
 #: Lengths (s) of the artificial spans; a real gap uses the nearest one.
 SPAN_LENGTHS_S: tuple[float, ...] = (1.0, 2.0, 3.0, 5.0)
 GAP_CANDIDATES: tuple[str, ...] = ("lane", "neighbours", "blend", "transfer")
-END_CANDIDATES: tuple[str, ...] = ("lane", "neighbours", "transfer")
+#: Trial ends: no ``"transfer"``. It follows the walker ahead as it was ``delay``
+#: frames before (behind: after), which at a real trial start (end) lies outside the
+#: recording; on the artificial ends calibration makes inside the trial it is there,
+#: so it scored better than it does (an 8-person oval replay starting from standstill:
+#: max 537 -> 155 mm with the neighbours).
+END_CANDIDATES: tuple[str, ...] = ("lane", "neighbours")
 MIN_SPANS = 5
 #: Spans per participant and length at most (evenly spread over the trial).
 MAX_SPANS = 15
@@ -184,13 +189,6 @@ def calibrate(
             s_nh = np.where(np.isfinite(s_nh), s_nh, s_hold)
             end_err["lane"][k].append(_span_max_error(frames, which, s_hold, s[:, p], hp))
             end_err["neighbours"][k].append(_span_max_error(frames, which, s_nh, s[:, p], hp))
-            _, s_te, _ = fill_transfer(
-                s_all, p, s[:, p], hp, a, b,
-                length=length, velocity_width=end_width, vmax=vmax, sides=sides,
-                own_sums=s_sums, delay=delay,
-            )  # fmt: skip
-            s_te = np.where(np.isfinite(s_te), s_te, s_hold)
-            end_err["transfer"][k].append(_span_max_error(frames, which, s_te, s[:, p], hp))
 
     chosen = np.unique(np.linspace(0, n_part - 1, min(n_part, MAX_PARTICIPANTS)).round())
     for p in chosen.astype(int).tolist():
@@ -293,15 +291,14 @@ def fill_ends_in_turn(
     frame_rate: float,
     length: float,
     end_width: int,
-    vmax: float,
     min_end_s: float,
 ) -> FloatArray:
     """Bridge every participant's trial ends as calibrated, shortest end first.
 
     Ends shorter than ``min_end_s`` and ends for which ``cal`` chooses the lane keep
-    ``s_all`` (the lane speed held). The others are bridged from the neighbours
-    (``"neighbours"``, or ``"transfer"``; ``"neighbours"`` for a participant seen
-    for less than ``end_width`` frames), one end after the other from the shortest:
+    ``s_all`` (the lane speed held). The others are bridged from the neighbours (also
+    for a participant seen for less than ``end_width`` frames), one end after the
+    other from the shortest:
     every end bridged joins the frames known to the ones after it, and a neighbour
     known on too little of an end is passed over (``known`` of
     :func:`~crowdmocap.reconstruction.neighbour_fill.fill_neighbours`). So two lane
@@ -317,11 +314,11 @@ def fill_ends_in_turn(
     has
         ``(n, n_participants)`` frames with data.
     cal
-        The calibration (its end choices and wave delay).
+        The calibration (its end choices).
     frame_rate, length
         Frame rate and lane length.
-    end_width, vmax
-        Velocity window (frames) and largest speed (metres per frame) at the ends.
+    end_width
+        A participant seen for fewer frames is bridged from the neighbours.
     min_end_s
         Shorter ends keep ``s_all``.
 
@@ -346,18 +343,11 @@ def fill_ends_in_turn(
                 known[lo + 1 : hi, p] = True
             else:
                 ends.append((frames, p, lo, hi, sides, choice))
-    for _, p, lo, hi, sides, choice in sorted(ends):
+    for _, p, lo, hi, sides, _choice in sorted(ends):
         a, b = np.array([lo]), np.array([hi])
-        if choice == "transfer":
-            frames, s_fill, ok = fill_transfer(
-                out, p, s[:, p], has[:, p], a, b,
-                length=length, velocity_width=end_width, vmax=vmax, sides=sides,
-                delay=cal.delay_frames, known=known,
-            )  # fmt: skip
-        else:
-            frames, s_fill, ok = fill_neighbours(
-                out, p, s[:, p], a, b, length=length, sides=sides, known=known
-            )
+        frames, s_fill, ok = fill_neighbours(
+            out, p, s[:, p], a, b, length=length, sides=sides, known=known
+        )
         out[frames[ok], p] = s_fill[ok]
         known[frames[ok], p] = True
     return out

@@ -632,8 +632,7 @@ def _second_pass(
             s2[frames[ok], p] = sf[ok]
             source[frames[ok], p] = SOURCE_NEIGHBOURS
     return fill_ends_in_turn(
-        s, s2, has, cal, frame_rate=fr, length=length, end_width=widths[1], vmax=widths[2],
-        min_end_s=MIN_END_S,
+        s, s2, has, cal, frame_rate=fr, length=length, end_width=widths[1], min_end_s=MIN_END_S,
     )  # fmt: skip
 
 

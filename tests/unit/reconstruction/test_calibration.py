@@ -29,6 +29,9 @@ def test_calibration_measures_the_wave_delay_and_picks_the_delayed_transfer():
         cal.gap_error[c][k] for c in ("lane", "neighbours")
     )
     assert cal.to_dict()["wave_delay_frames"] == cal.delay_frames
+    # Not for trial ends: there the delayed neighbour lies outside the recording.
+    assert set(cal.end_error) == {"lane", "neighbours"}
+    assert cal.choose(2.0, end=True) in ("lane", "neighbours")
 
 
 def test_calibration_at_constant_speed_keeps_the_lane():
@@ -60,7 +63,7 @@ def test_fill_ends_in_turn_when_two_neighbours_are_missing_at_the_start():
     cal = Calibration(end_choice=("neighbours",) * 4)
     out = fill_ends_in_turn(
         s, first_pass, has, cal,
-        frame_rate=FR, length=length, end_width=100, vmax=0.05, min_end_s=0.3,
+        frame_rate=FR, length=length, end_width=100, min_end_s=0.3,
     )  # fmt: skip
     assert np.array_equal(out[has], s_true[has])
     assert np.abs(out - s_true).max() < 1e-9
