@@ -583,15 +583,15 @@ def _name_participant(
 ) -> tuple[IntArray, FloatArray, np.ndarray, np.ndarray]:
     """Name the fragments ``frags`` of one participant (``template`` updated in place).
 
-        ``chain`` gives each of ``frags`` its chain of continuations (one marker lost for a
-        few frames at a time, or taken over after the walker was hidden): the fragments of
-        a chain are judged on their pooled evidence, the frames where another marker is
-        seen counting :data:`UNINFORMED_WEIGHT` ``**-1`` times more than the others. Chains
-        never seen with another marker are read against the nearest frames where the body's
-    level is known, and add ``2 sd^2 lone_log_odds`` (see :func:`lone_role_log_odds`;
-    ``sd`` the level's uncertainty there).
+    ``chain`` gives each of ``frags`` its chain of continuations (one marker lost for a
+    few frames at a time, or taken over after the walker was hidden): the fragments of
+    a chain are judged on their pooled evidence, the frames where another marker is
+    seen counting :data:`UNINFORMED_WEIGHT` ``**-1`` times more than the others. Chains
+    never seen with another marker are read against the nearest frames where the
+    body's level is known, and add ``2 sd^2 lone_log_odds`` (see
+    :func:`lone_role_log_odds`; ``sd`` the level's uncertainty there).
 
-        Returns the role, cost, conflict and misfit of each of ``frags``.
+    Returns the role, cost, conflict and misfit of each of ``frags``.
     """
     n_roles = template.shape[0]
     n_frames = capture.n_frames
