@@ -333,6 +333,10 @@ def _interrupt(trial: Path, folder: Path, *, when: str) -> tuple[int, str]:
 def test_an_interrupt_leaves_nothing_partial(
     larger_trial: Path, tmp_path: Path, when: str
 ) -> None:
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # A background job of a non-interactive shell ignores SIGINT, and so does every
+        # child it starts (as it should): there is no interrupt to test.
+        pytest.skip("SIGINT is ignored in this process (started as a background job)")
     digest = _sha256(larger_trial)
     code, stderr = _interrupt(larger_trial, tmp_path, when=when)
     assert code > 0, (code, stderr)  # an exit status, not killed by the signal
