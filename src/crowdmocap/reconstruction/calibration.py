@@ -330,7 +330,7 @@ def fill_ends_in_turn(
     n, n_part = s.shape
     out = np.array(s_all, dtype=np.float64, copy=True)
     known = np.array(has, dtype=bool, copy=True)
-    ends: list[tuple[int, int, int, int, str, str]] = []
+    ends: list[tuple[int, int, int, int, str]] = []
     for p in range(n_part):
         idx = np.flatnonzero(has[:, p])
         if idx.size == 0:
@@ -342,8 +342,8 @@ def fill_ends_in_turn(
             if frames / frame_rate < min_end_s or choice == "lane":
                 known[lo + 1 : hi, p] = True
             else:
-                ends.append((frames, p, lo, hi, sides, choice))
-    for _, p, lo, hi, sides, _choice in sorted(ends):
+                ends.append((frames, p, lo, hi, sides))
+    for _, p, lo, hi, sides in sorted(ends):
         a, b = np.array([lo]), np.array([hi])
         frames, s_fill, ok = fill_neighbours(
             out, p, s[:, p], a, b, length=length, sides=sides, known=known

@@ -73,6 +73,36 @@ def test_continuation_needs_a_clear_winner():
     assert np.all(out == -1)
 
 
+def _three_walkers_on_an_oval(
+    drift_times: list[float], drift_m: list[float]
+) -> tuple[np.ndarray, np.ndarray, OvalLane]:
+    """Three walkers 16 s on an oval; walker 0 drifts across the lane by ``drift_m`` at
+    ``drift_times`` (linear in between). Returns marker positions ``(frames, 3, 4, 3)``,
+    the times and the lane."""
+    rng = np.random.default_rng(4)
+    lane = OvalLane(straight_length=1.65, radius=1.69)
+    n_frames = round(16 * RATE)
+    t = np.arange(n_frames) / RATE
+    s = 0.8 * t[:, None] + lane.length * np.arange(3)[None, :] / 3
+    d = np.zeros((n_frames, 3))
+    d[:, 0] = np.interp(t, drift_times, drift_m)
+    pos = bodies(s, d, lane, 1.0, np.array([1.35, 1.42, 1.48]))
+    pos += rng.normal(0, 0.002, pos.shape)
+    return pos, t, lane
+
+
+def _marker_of_lone_fragment(
+    cap: Capture, lane: OvalLane, first: int, options: LabelingOptions
+) -> int:
+    """Label the scene; the role given to walker 0's L fragment starting at ``first``."""
+    result = label_capture(cap, lane, n_participants=3, options=options)
+    c = result.capture
+    f = np.flatnonzero((c.fragment_point == 1) & (c.fragment_start == first))
+    assert f.size == 1
+    assert result.status[f[0]] == STATUS_LABELED
+    return int(result.marker[f[0]])
+
+
 def _lone_left_shoulder_scene() -> tuple[Capture, OvalLane, int]:
     """Three walkers on an oval; walker 0 is seen only through L from 6 s to 10 s.
 
@@ -80,38 +110,20 @@ def _lone_left_shoulder_scene() -> tuple[Capture, OvalLane, int]:
     frames around, the lone marker lies 0.11 m to the right, where N would be. Its L
     fragment before the stretch ends 5 frames before the lone one starts.
     """
-    rng = np.random.default_rng(4)
-    lane = OvalLane(straight_length=1.65, radius=1.69)
-    n_frames = round(16 * RATE)
-    t = np.arange(n_frames) / RATE
-    s = 0.8 * t[:, None] + lane.length * np.arange(3)[None, :] / 3
-    d = np.zeros((n_frames, 3))
-    d[:, 0] = np.interp(t, [0, 6.2, 6.8, 9.5, 10, 16], [0, 0, -0.3, -0.3, 0, 0])
-    pos = bodies(s, d, lane, 1.0, np.array([1.35, 1.42, 1.48]))
-    pos += rng.normal(0, 0.002, pos.shape)
+    pos, t, lane = _three_walkers_on_an_oval([0, 6.2, 6.8, 9.5, 10, 16], [0, 0, -0.3, -0.3, 0, 0])
     solo = (t >= 6.0) & (t < 10.0)
     for role in (0, 2, 3):  # only L (index 1) is seen
         pos[solo, 0, role] = np.nan
     lost = round(6.0 * RATE) - 5
     pos[lost : lost + 5, 0, 1] = np.nan  # L lost for 5 frames as the others vanish
     pos[round(10.0 * RATE), 0, 1] = np.nan  # and the stretch ends
-    dense = pos.reshape(n_frames, 12, 3)
-    return _capture(dense), lane, lost + 5
+    return _capture(pos.reshape(t.size, 12, 3)), lane, lost + 5
 
 
 def test_lone_left_shoulder_continuing_l_is_named_l():
     """The lone stretch of walker 0, drifting across the lane, stays its L."""
     cap, lane, first = _lone_left_shoulder_scene()
-
-    def lone_marker(options: LabelingOptions) -> int:
-        result = label_capture(cap, lane, n_participants=3, options=options)
-        c = result.capture
-        f = np.flatnonzero((c.fragment_point == 1) & (c.fragment_start == first))
-        assert f.size == 1
-        assert result.status[f[0]] == STATUS_LABELED
-        return int(result.marker[f[0]])
-
-    assert lone_marker(LabelingOptions()) == 1  # L
+    assert _marker_of_lone_fragment(cap, lane, first, LabelingOptions()) == 1  # L
 
 
 def test_chain_pools_the_evidence_of_its_fragments():
@@ -354,22 +366,16 @@ def _hidden_lone_left_shoulder_scene() -> tuple[Capture, OvalLane, int]:
     around, the second lone stretch (no continuation on either side) sits where N
     would be.
     """
-    rng = np.random.default_rng(4)
-    lane = OvalLane(straight_length=1.65, radius=1.69)
-    n_frames = round(16 * RATE)
-    t = np.arange(n_frames) / RATE
-    s = 0.8 * t[:, None] + lane.length * np.arange(3)[None, :] / 3
-    d = np.zeros((n_frames, 3))
-    d[:, 0] = np.interp(t, [0, 6.5, 8, 9, 11, 11.5, 16], [0, 0, 0.24, 0.3, 0.3, 0, 0])
-    pos = bodies(s, d, lane, 1.0, np.array([1.35, 1.42, 1.48]))
-    pos += rng.normal(0, 0.002, pos.shape)
+    pos, t, lane = _three_walkers_on_an_oval(
+        [0, 6.5, 8, 9, 11, 11.5, 16], [0, 0, 0.24, 0.3, 0.3, 0, 0]
+    )
     for role in (0, 2, 3):  # only L (index 1) is seen
         pos[(t >= 6.0) & (t < 12.0), 0, role] = np.nan
     lost = round(6.0 * RATE) - 5
     pos[lost : lost + 5, 0, 1] = np.nan  # L lost for 5 frames as the others vanish
     pos[(t >= 8) & (t < 9), 0, 1] = np.nan
     pos[(t >= 12) & (t < 12.5), 0] = np.nan
-    return _capture(pos.reshape(n_frames, 12, 3)), lane, round(9 * RATE)
+    return _capture(pos.reshape(t.size, 12, 3)), lane, round(9 * RATE)
 
 
 @pytest.mark.parametrize(
@@ -393,12 +399,7 @@ def test_lone_left_shoulder_after_hiding_is_named_l(options: dict[str, float]):
     two it was named N.
     """
     cap, lane, first = _hidden_lone_left_shoulder_scene()
-    result = label_capture(cap, lane, n_participants=3, options=LabelingOptions(**options))
-    c = result.capture
-    f = np.flatnonzero((c.fragment_point == 1) & (c.fragment_start == first))
-    assert f.size == 1
-    assert result.status[f[0]] == STATUS_LABELED
-    assert int(result.marker[f[0]]) == 1  # L
+    assert _marker_of_lone_fragment(cap, lane, first, LabelingOptions(**options)) == 1  # L
 
 
 @pytest.mark.parametrize(
