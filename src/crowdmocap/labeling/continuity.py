@@ -152,7 +152,7 @@ def reappearances(
     max_lateral_m: float,
     max_height_m: float,
     end_samples: int = 6,
-) -> IntArray:
+) -> tuple[IntArray, FloatArray]:
     """The fragment each of ``frags`` takes over from across a time its walker is unseen.
 
     ``frags`` are the fragments of one participant. Fragment ``f`` takes over from
@@ -182,11 +182,15 @@ def reappearances(
     -------
     previous
         ``(k,)`` local index (into ``frags``) of the fragment taken over from, -1 for none.
+    distance
+        ``(k,)`` how far apart the two ends are, as the larger share of its limit
+        (across the lane or in height; 0 same place, 1 at the limit), inf for none.
     """
     k = frags.size
     out = np.full(k, -1, dtype=np.int64)
+    distance = np.full(k, np.inf)
     if k < 2:
-        return out
+        return out, distance
     start = capture.fragment_start[frags]
     stop = capture.fragment_stop[frags]
     head = capture.fragment_offset[frags]
@@ -217,9 +221,12 @@ def reappearances(
 
     n_end = np.minimum(length, end_samples)
     tail_first = head + length - n_end
+    share = np.zeros(k)
     for values, limit in ((lateral, max_lateral_m), (height, max_height_m)):
         at_end = end_mean(values, tail_first, n_end)
         at_start = end_mean(values, head, n_end)
-        ok &= np.abs(at_start - at_end[g]) <= limit
+        share = np.maximum(share, np.abs(at_start - at_end[g]) / limit)
+    ok &= share <= 1.0
     out[ok] = g[ok]
-    return out
+    distance[ok] = share[ok]
+    return out, distance

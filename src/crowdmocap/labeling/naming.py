@@ -27,6 +27,7 @@ from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circu
 from crowdmocap.labeling.assignment import ParticipantTracks
 from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.role_swaps import swap_overlapping_chains
 
 __all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
 
@@ -195,6 +196,39 @@ def _chains(previous: IntArray, start: IntArray) -> IntArray:
         if previous[f] >= 0:
             chain[f] = chain[previous[f]]
     return chain
+
+
+def _join_reappearances(
+    chain: IntArray, taken_over: IntArray, distance: FloatArray, known: np.ndarray
+) -> IntArray:
+    """Chains ``chain`` joined across the times their walker is unseen.
+
+    ``taken_over`` gives the fragment each fragment takes over from (-1 none; see
+    :func:`~crowdmocap.labeling.continuity.reappearances`), ``distance`` how far apart
+    the two ends are; ``known`` flags the chains named by their own informed samples.
+    Joins are made closest first and never join two known chains: the place and height
+    a walker reappears at only guess the marker, and a chain seen with other markers
+    knows it (a right shoulder seen beside the left one, then alone, then hidden,
+    reappearing 0.12 m from where the left shoulder is seen next, stays the right one).
+    """
+    n = chain.size
+    root = np.arange(n, dtype=np.int64)
+    is_known = np.asarray(known, dtype=bool).copy()
+
+    def find(i: int) -> int:
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = int(root[i])
+        return i
+
+    links = np.flatnonzero(taken_over >= 0)
+    for f in links[np.argsort(distance[links], kind="stable")].tolist():
+        a, b = find(int(chain[f])), find(int(chain[taken_over[f]]))
+        if a == b or (is_known[a] and is_known[b]):
+            continue
+        root[b] = a
+        is_known[a] |= is_known[b]
+    return np.array([find(int(c)) for c in chain.tolist()], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -434,7 +468,7 @@ def name_markers(
             max_gap_s=options.name_continuity_gap_s,
             max_distance_m=options.name_continuity_distance_m,
         )
-        taken_over = reappearances(
+        taken_over, distance = reappearances(
             capture,
             frags,
             lateral,
@@ -443,8 +477,19 @@ def name_markers(
             max_lateral_m=options.name_reappear_lateral_m,
             max_height_m=options.name_reappear_height_m,
         )
-        previous = np.where(previous >= 0, previous, taken_over)
-        chains.append(_chains(previous, capture.fragment_start[frags]))
+        chain = _chains(previous, capture.fragment_start[frags])
+        local, rows = _rows_of(capture, frags)
+        frame = table.frame[rows]
+        informed = np.bincount(frame, minlength=n_frames)[frame] >= 2
+        known = np.bincount(chain[local], informed, minlength=frags.size)
+        chains.append(
+            _join_reappearances(
+                chain,
+                np.where(previous >= 0, -1, taken_over),
+                distance,
+                known >= MIN_INFORMED_SAMPLES,
+            )
+        )
     del lateral
     # Twice: the second time across the lane relative to the crowd's path measured with
     # the markers named the first time (see _lateral_profile), and with the odds of
@@ -728,6 +773,17 @@ def _name_participant(
                         break
                 else:
                     conflict[f] = True
+            # Two chains seen together exchange their roles when that fits better.
+            marker = swap_overlapping_chains(
+                marker,
+                cost,
+                chain,
+                w_inf + UNINFORMED_WEIGHT * (w - w_inf),
+                starts,
+                stops,
+            )
+            named = marker >= 0
+            cost_out[named] = cost[named, marker[named]]
         role_row = marker[local]
         good = role_row >= 0
         # Template: median offsets of each role (enough samples only).

@@ -44,6 +44,40 @@ RIDGE = 1e-6
 MAX_ANCHOR_SHIFT = 0.08
 
 
+def _min_variance(moments: FloatArray) -> FloatArray:
+    """Weights summing to 1, none negative, of least variance ``w' C w``.
+
+    The unconstrained optimum ``C^-1 1`` extrapolates when two markers' errors are
+    strongly correlated in the measured moments (a weight of -2.5 on the head and
+    +2 on each right shoulder marker was seen where a few right-shoulder runs had
+    their names swapped), which turns millimetres of noise into centimetres. With at
+    most four markers every support is tried and the best one without a negative
+    weight is kept (the exact solution of the constrained problem). The moments come
+    from pooled pair differences and need not be a covariance: where they are not
+    positive definite, equal weights.
+    """
+    n = moments.shape[0]
+    equal = np.full(n, 1.0 / n)
+    try:
+        np.linalg.cholesky(moments)
+    except np.linalg.LinAlgError:
+        return equal
+    best, best_var = equal, float(equal @ moments @ equal)
+    for code in range(1, 2**n):
+        support = np.array([i for i in range(n) if code >> i & 1])
+        sub = moments[np.ix_(support, support)]
+        w = np.linalg.solve(sub, np.ones(support.size))
+        if np.any(w <= 0):
+            continue
+        w /= w.sum()
+        var = float(w @ sub @ w)
+        if var < best_var:
+            best = np.zeros(n)
+            best[support] = w
+            best_var = var
+    return best
+
+
 def _weights_from_moments(moments: FloatArray) -> FloatArray:
     n_mark = moments.shape[0]
     table = np.zeros((2**n_mark, n_mark))
@@ -53,10 +87,7 @@ def _weights_from_moments(moments: FloatArray) -> FloatArray:
             table[code, members] = 1.0 / n_mark
             continue
         sub = moments[np.ix_(members, members)] + RIDGE * np.eye(members.size)
-        w = np.linalg.solve(sub, np.ones(members.size))
-        if not np.all(np.isfinite(w)) or w.sum() <= 0:
-            w = np.ones(members.size)
-        table[code, members] = w / w.sum()
+        table[code, members] = _min_variance(sub)
     return table
 
 

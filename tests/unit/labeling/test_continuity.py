@@ -12,6 +12,8 @@ Two scenes from the real-walking oval trials (raw20-oval-real):
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -91,13 +93,13 @@ def _three_walkers_on_an_oval(
     return pos, t, lane
 
 
-def _marker_of_lone_fragment(
-    cap: Capture, lane: OvalLane, first: int, options: LabelingOptions
+def _marker_of_fragment(
+    cap: Capture, lane: OvalLane, point: int, first: int, options: LabelingOptions
 ) -> int:
-    """Label the scene; the role given to walker 0's L fragment starting at ``first``."""
+    """Label the scene; the role given to the fragment of ``point`` starting at ``first``."""
     result = label_capture(cap, lane, n_participants=3, options=options)
     c = result.capture
-    f = np.flatnonzero((c.fragment_point == 1) & (c.fragment_start == first))
+    f = np.flatnonzero((c.fragment_point == point) & (c.fragment_start == first))
     assert f.size == 1
     assert result.status[f[0]] == STATUS_LABELED
     return int(result.marker[f[0]])
@@ -123,7 +125,7 @@ def _lone_left_shoulder_scene() -> tuple[Capture, OvalLane, int]:
 def test_lone_left_shoulder_continuing_l_is_named_l():
     """The lone stretch of walker 0, drifting across the lane, stays its L."""
     cap, lane, first = _lone_left_shoulder_scene()
-    assert _marker_of_lone_fragment(cap, lane, first, LabelingOptions()) == 1  # L
+    assert _marker_of_fragment(cap, lane, 1, first, LabelingOptions()) == 1  # L
 
 
 def test_chain_pools_the_evidence_of_its_fragments():
@@ -294,7 +296,7 @@ def _taken_over(cap: Capture, **kw: float) -> dict[int, int]:
     options = {"max_gap_s": 2.0, "max_lateral_m": 0.12, "max_height_m": 0.04} | kw
     frags = np.arange(cap.n_fragments)
     samples = cap.samples
-    out = reappearances(cap, frags, samples[:, 1], samples[:, 2], **options)
+    out, _ = reappearances(cap, frags, samples[:, 1], samples[:, 2], **options)
     point = cap.fragment_point
     return {int(point[f]): int(point[g]) for f, g in enumerate(out.tolist()) if g >= 0}
 
@@ -399,7 +401,7 @@ def test_lone_left_shoulder_after_hiding_is_named_l(options: dict[str, float]):
     two it was named N.
     """
     cap, lane, first = _hidden_lone_left_shoulder_scene()
-    assert _marker_of_lone_fragment(cap, lane, first, LabelingOptions(**options)) == 1  # L
+    assert _marker_of_fragment(cap, lane, 1, first, LabelingOptions(**options)) == 1  # L
 
 
 @pytest.mark.parametrize(
@@ -416,3 +418,51 @@ def test_continuity_options_are_validated(changes: dict[str, float], match: str)
 
     with pytest.raises(ConfigError, match=match):
         LabelingOptions(**changes)
+
+
+def test_reappearance_never_overrules_markers_seen_together():
+    """Walker 0 reappears after 0.5 s hidden as L and N together (0.15 s), then N alone
+    (0.65 s); hidden 0.5 s while it drifts 0.25 m to its right, it reappears through L
+    alone 4 cm from where N was last seen, then shows all its markers again.
+
+    Place and height say the marker reappearing is the one last seen (N), but the 0.15 s
+    where L and N are seen side by side say which is which: both keep their names (the
+    place alone had named N's fragment L and the L beside it H).
+    """
+    pos, t, lane = _three_walkers_on_an_oval([0, 6.6, 7.3, 16], [0, 0, 0.25, 0.25])
+    walker = pos[:, 0]
+    unseen = {  # roles hidden (H, L, R, N = 0..3) from each time to the next
+        5.5: (0, 1, 2, 3),
+        6.0: (0, 2),
+        6.15: (0, 1, 2),
+        6.8: (0, 1, 2, 3),
+        7.3: (0, 2, 3),
+        8.0: (),
+    }
+    times = list(unseen)
+    for a, b in itertools.pairwise(times):
+        walker[np.ix_((t >= a) & (t < b), unseen[a])] = np.nan
+    result = label_capture(_capture(pos.reshape(t.size, 12, 3)), lane, n_participants=3)
+    c = result.capture
+    for point, first, role in ((3, 6.0, 3), (1, 6.0, 1), (1, 7.3, 1)):  # N, L, L
+        f = np.flatnonzero((c.fragment_point == point) & (c.fragment_start == round(first * RATE)))
+        assert f.size == 1
+        assert result.status[f[0]] == STATUS_LABELED
+        assert result.marker[f[0]] == role
+
+
+def test_reappearances_join_closest_first_and_never_two_known_chains():
+    """Chains 0 and 3 are known (seen with other markers), 1 and 2 alone in between:
+    1 reappears from 0 at 0.9 of the limit, 2 from 1 at 0.2, 3 from 2 at 0.1. Joined
+    closest first, 1-2-3 make one chain; 0-1 would join two known chains: refused."""
+    from crowdmocap.labeling.naming import _join_reappearances
+
+    chain = np.arange(4)
+    taken_over = np.array([-1, 0, 1, 2])
+    distance = np.array([np.inf, 0.9, 0.2, 0.1])
+    known = np.array([True, False, False, True])
+    joined = _join_reappearances(chain, taken_over, distance, known)
+    assert joined[1] == joined[2] == joined[3] != joined[0]
+    # With nothing known, everything joins.
+    joined = _join_reappearances(chain, taken_over, distance, np.zeros(4, bool))
+    assert np.all(joined == joined[0])

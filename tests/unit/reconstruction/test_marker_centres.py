@@ -1,11 +1,16 @@
-"""The sparse anchor sums of :mod:`crowdmocap.reconstruction.marker_centres`."""
+"""The subset weights and sparse anchor sums of :mod:`crowdmocap.reconstruction.marker_centres`."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from crowdmocap.reconstruction._windows import WindowSums
-from crowdmocap.reconstruction.marker_centres import _AnchorSums
+from crowdmocap.reconstruction.marker_centres import (
+    _AnchorSums,
+    _min_variance,
+    _weights_from_moments,
+)
 
 
 def test_anchor_sums_fit_bit_for_bit_as_full_window_sums(rng: np.random.Generator) -> None:
@@ -30,3 +35,48 @@ def test_anchor_sums_fit_bit_for_bit_as_full_window_sums(rng: np.random.Generato
             for e, g in zip(expected, got, strict=True):
                 np.testing.assert_array_equal(g, e)
                 assert g.tobytes() == e.tobytes()
+
+
+def test_min_variance_weights_never_extrapolate(rng: np.random.Generator) -> None:
+    """Two markers whose errors are strongly correlated (0.9), a third independent.
+
+    The unconstrained optimum ``C^-1 1`` gives the noisier of the pair a negative
+    weight; the constrained one has none, sums to 1, and no other non-negative
+    weighting (sampled on the simplex) has a smaller variance.
+    """
+    sd = np.array([0.01, 0.03, 0.02])
+    corr = np.array([[1.0, 0.9, 0.0], [0.9, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    moments = corr * np.outer(sd, sd)
+    free = np.linalg.solve(moments, np.ones(3))
+    assert (free / free.sum()).min() < 0
+    w = _min_variance(moments)
+    assert w.min() >= 0
+    assert w.sum() == pytest.approx(1.0)
+    samples = rng.dirichlet(np.ones(3), size=5000)
+    variances = np.einsum("ki,ij,kj->k", samples, moments, samples)
+    assert w @ moments @ w <= variances.min() + 1e-12
+    # Independent errors: the inverse-variance weights, all positive.
+    independent = np.diag(sd**2)
+    expected = sd**-2 / np.sum(sd**-2)
+    np.testing.assert_allclose(_min_variance(independent), expected)
+
+
+def test_moments_that_are_no_covariance_give_equal_weights() -> None:
+    """Moments measured from pooled pair differences may have a negative eigenvalue
+    (a negative variance for the head, seen on a clockwise oval replay): every subset
+    holding it is weighed equally, and the full set always is."""
+    moments = np.array(
+        [
+            [-1e-4, 0.0, 0.0, 0.0],
+            [0.0, 4e-4, 0.0, 0.0],
+            [0.0, 0.0, 1e-4, 0.0],
+            [0.0, 0.0, 0.0, 1e-4],
+        ]
+    )
+    table = _weights_from_moments(moments)
+    np.testing.assert_allclose(table[0b0011][:2], [0.5, 0.5])
+    np.testing.assert_allclose(table[0b1101], [1 / 3, 0.0, 1 / 3, 1 / 3])
+    np.testing.assert_allclose(table[0b1111], 0.25)
+    # Without the head: inverse variances (L four times noisier than R and N).
+    np.testing.assert_allclose(table[0b1110], [0.0, 1 / 9, 4 / 9, 4 / 9], atol=1e-3)
+    assert np.all(table >= 0)
