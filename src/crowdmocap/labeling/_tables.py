@@ -102,6 +102,37 @@ class SampleTable:
         )
 
 
+#: Half-window (s) of the walking direction of a marker, and the least distance (m)
+#: along the lane over the window for it to count as walking (else along the lane).
+HEADING_HALF_WINDOW_S = 0.25
+HEADING_MIN_TRAVEL_M = 0.05
+#: Largest angle (rad) between a walking direction and the lane.
+HEADING_MAX_RAD = np.radians(45.0)
+
+
+def walking_heading(capture: Capture, table: SampleTable) -> FloatArray:
+    """Angle (rad) of each sample's own walking direction from the lane's direction.
+
+    From the slope of ``d`` against ``s`` over :data:`HEADING_HALF_WINDOW_S` either
+    side within its fragment (either walking direction gives the same angle); 0 where
+    the marker travels less than :data:`HEADING_MIN_TRAVEL_M` along the lane over the
+    window (standing) and at most :data:`HEADING_MAX_RAD` either way. A person's
+    markers turn with the body, and a body faces where it walks: replayed real walking
+    drifts across the lane by about 19 degrees (sd over 0.5 s) on the CroMa ovals.
+    """
+    half = max(1, round(HEADING_HALF_WINDOW_S * capture.frame_rate))
+    offset = capture.fragment_offset
+    frag = table.fragment
+    idx = np.arange(frag.size)
+    lo = np.maximum(idx - half, offset[:-1][frag])
+    hi = np.minimum(idx + half, offset[1:][frag] - 1)
+    ds = table.s[hi] - table.s[lo]
+    dd = table.d[hi] - table.d[lo]
+    moving = np.abs(ds) >= HEADING_MIN_TRAVEL_M
+    angle = np.arctan(dd / np.where(moving, ds, 1.0))
+    return np.where(moving, np.clip(angle, -HEADING_MAX_RAD, HEADING_MAX_RAD), 0.0)
+
+
 def fragment_mean(values: FloatArray, offset: IntArray) -> FloatArray:
     """Mean of ``values`` over each fragment's block of rows (``offset`` as in Capture)."""
     if offset.size < 2:

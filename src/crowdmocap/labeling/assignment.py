@@ -13,7 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdmocap.data import Capture
-from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
+from crowdmocap.labeling._tables import (
+    HEADING_HALF_WINDOW_S,
+    HEADING_MAX_RAD,
+    HEADING_MIN_TRAVEL_M,
+    FloatArray,
+    IntArray,
+    SampleTable,
+    circular_difference,
+)
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, flow_path
 
@@ -151,24 +159,72 @@ def sample_costs(
     participants: IntArray,
     ptracks: ParticipantTracks,
     lateral_tolerance: float,
+    heading: FloatArray | None = None,
 ) -> FloatArray:
-    """Distance of samples ``rows`` to the centres of ``participants`` (same shape)."""
+    """Distance of samples ``rows`` to the centres of ``participants`` (same shape).
+
+    Along the lane plus what exceeds ``lateral_tolerance`` across it; with ``heading``
+    (``(n_frames, n_participants)``, see :func:`track_heading`) the smaller of that and
+    the same measured along and across the participant's walking direction.
+    """
     frame = table.frame[rows]
     s_c = ptracks.s[frame, participants]
     d_c = ptracks.d[frame, participants]
-    ds = np.abs(circular_difference(table.s_wrapped[rows], s_c, ptracks.period))
-    dd = np.maximum(np.abs(table.d[rows] - d_c) - lateral_tolerance, 0.0)
-    cost = ds + dd
+    along = circular_difference(table.s_wrapped[rows], s_c, ptracks.period)
+    across = table.d[rows] - d_c
+    cost = np.abs(along) + np.maximum(np.abs(across) - lateral_tolerance, 0.0)
+    if heading is not None:
+        angle = heading[frame, participants]
+        cos, sin = np.cos(angle), np.sin(angle)
+        walk = np.abs(along * cos + across * sin) + np.maximum(
+            np.abs(across * cos - along * sin) - lateral_tolerance, 0.0
+        )
+        cost = np.minimum(cost, walk)
     return np.where(np.isfinite(cost), cost, 10.0)
 
 
+def track_heading(ptracks: ParticipantTracks, frame_rate: float) -> FloatArray:
+    """Angle (rad) of every participant's walking direction from the lane's direction.
+
+    ``(n_frames, n_participants)``, from the centre track as
+    :func:`~crowdmocap.labeling._tables.walking_heading` does from a marker's samples;
+    0 where the participant is not seen, the track is unknown or standing.
+    """
+    half = max(1, round(HEADING_HALF_WINDOW_S * frame_rate))
+    s, d = ptracks.s, ptracks.d
+    ds = np.full_like(s, np.nan)
+    dd = np.full_like(d, np.nan)
+    if s.shape[0] > 2 * half:
+        ds[half:-half] = s[2 * half :] - s[: -2 * half]
+        dd[half:-half] = d[2 * half :] - d[: -2 * half]
+    with np.errstate(invalid="ignore"):
+        moving = np.isfinite(ds) & np.isfinite(dd) & (np.abs(ds) >= HEADING_MIN_TRAVEL_M)
+    # Only where the walker is seen: across a gap the track is a guess, and a ghost
+    # there must not pass for a turned shoulder.
+    moving &= np.asarray(ptracks.measured, dtype=bool)
+    angle = np.arctan(np.where(moving, dd, 0.0) / np.where(moving, ds, 1.0))
+    return np.where(moving, np.clip(angle, -HEADING_MAX_RAD, HEADING_MAX_RAD), 0.0)
+
+
 def _signed(
-    table: SampleTable, rows: IntArray, participants: IntArray, ptracks: ParticipantTracks
-) -> FloatArray:
-    """Signed offset along the lane of samples ``rows`` from the participants' centres."""
-    centre = ptracks.s[table.frame[rows], participants]
-    out = circular_difference(table.s_wrapped[rows], centre, ptracks.period)
-    return np.where(np.isfinite(out), out, 10.0)
+    table: SampleTable,
+    rows: IntArray,
+    participants: IntArray,
+    ptracks: ParticipantTracks,
+    heading: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Signed offsets of samples ``rows`` from the participants' centres.
+
+    Along the lane and along the participants' walking direction (``heading``).
+    """
+    frame = table.frame[rows]
+    along = circular_difference(
+        table.s_wrapped[rows], ptracks.s[frame, participants], ptracks.period
+    )
+    across = table.d[rows] - ptracks.d[frame, participants]
+    angle = heading[frame, participants]
+    walk = along * np.cos(angle) + across * np.sin(angle)
+    return np.where(np.isfinite(along), along, 10.0), np.where(np.isfinite(walk), walk, 10.0)
 
 
 def assign_fragments(
@@ -211,6 +267,7 @@ def assign_fragments(
         )
         ref = np.where(np.isfinite(ref), ref, np.inf)
         cand[c0 : c0 + step] = np.argsort(ref, axis=1)[:, :k]
+    heading = track_heading(ptracks, capture.frame_rate)
     means = np.empty((n_frag, k))
     maxes = np.empty((n_frag, k))
     drift = np.empty((n_frag, k))
@@ -225,14 +282,18 @@ def assign_fragments(
         repeat = np.diff(offset[f0 : f1 + 1])
         for j in range(k):
             who = np.repeat(cand[f0:f1, j], repeat)
-            cost = sample_costs(table, rows, who, ptracks, options.assign_lateral_tolerance_m)
+            cost = sample_costs(
+                table, rows, who, ptracks, options.assign_lateral_tolerance_m, heading
+            )
             means[f0:f1, j] = np.add.reduceat(cost, local) / repeat
             maxes[f0:f1, j] = np.maximum.reduceat(cost, local)
     for j in range(k):
-        shift = np.abs(
-            _signed(table, offset[1:] - 1, cand[:, j], ptracks)
-            - _signed(table, offset[:-1], cand[:, j], ptracks)
-        )
+        # Along the lane or along the walking direction, whichever moved less (a body
+        # turning with its walk moves its shoulders along the lane).
+        lane_end, walk_end = _signed(table, offset[1:] - 1, cand[:, j], ptracks, heading)
+        lane_start, walk_start = _signed(table, offset[:-1], cand[:, j], ptracks, heading)
+        lane_shift = np.abs(lane_end - lane_start)
+        shift = np.minimum(lane_shift, np.abs(walk_end - walk_start))
         # A marker that stays put while the participant moves on (a ghost standing
         # where a slow walker passes) drifts about as far as the walker moves.
         moved = np.abs(
@@ -243,8 +304,9 @@ def assign_fragments(
             )
         )
         moved = np.where(np.isfinite(moved), moved, 0.0)
-        stays = (shift >= options.assign_min_relative_drift_m) & (
-            shift > options.assign_max_drift_ratio * moved
+        # (Along the lane: standing still is no matter of where a body faces.)
+        stays = (lane_shift >= options.assign_min_relative_drift_m) & (
+            lane_shift > options.assign_max_drift_ratio * moved
         )
         drift[:, j] = np.where(stays, np.inf, shift)
     # A long fragment's offset from the centre changes with the markers seen beside it

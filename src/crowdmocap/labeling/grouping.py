@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.data import Capture
-from crowdmocap.labeling._tables import IntArray, SampleTable
+from crowdmocap.labeling._tables import IntArray, SampleTable, walking_heading
 from crowdmocap.labeling.options import LabelingOptions
 
 __all__ = ["FragmentPairs", "Grouping", "find_fragment_pairs", "group_fragments"]
@@ -143,8 +143,9 @@ def find_fragment_pairs(
         frame_sorted, frame_sorted[np.arange(0, rows.size, block_samples)], side="left"
     )
     cuts = np.unique(np.concatenate((cuts, [rows.size])))
+    heading = walking_heading(capture, table)
     parts = [
-        _block_pairs(capture, table, rows[a:b], options)
+        _block_pairs(capture, table, rows[a:b], options, heading)
         for a, b in zip(cuts[:-1].tolist(), cuts[1:].tolist(), strict=True)
     ]
     parts = [x for x in parts if x[0].size]
@@ -180,12 +181,20 @@ def find_fragment_pairs(
 
 
 def _block_pairs(
-    capture: Capture, table: SampleTable, rows: IntArray, options: LabelingOptions
+    capture: Capture,
+    table: SampleTable,
+    rows: IntArray,
+    options: LabelingOptions,
+    heading: FloatArray,
 ) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Pair statistics of the sample ``rows`` (whole frames).
 
     Returns, per fragment-pair key, the number of close samples and the sums of the
-    distance along the lane, of the 3-D distance and of its square.
+    distance along the walk, of the 3-D distance and of its square. The distance along
+    the walk is the smaller of the distances along the lane and along the two
+    samples' own walking direction (``heading``, see :func:`walking_heading`): a body
+    faces along the lane or where it walks, and turned by 20 degrees its shoulders
+    0.4 m apart are 0.14 m apart along the lane, over the paper's 0.13 m.
     """
     window = options.group_max_distance_m
     period = table.period
@@ -216,7 +225,13 @@ def _block_pairs(
         fa = table.fragment[row_a[keep]]
         fb = table.fragment[row_b[keep]]
         keys.append(np.minimum(fa, fb) * n_frag + np.maximum(fa, fb))
-        ds_list.append((s_key[idx + k] - s_key[idx])[keep])
+        ra, rb = row_a[keep], row_b[keep]
+        along_lane = (s_key[idx + k] - s_key[idx])[keep]
+        angle = 0.5 * (heading[ra] + heading[rb])
+        along_walk = np.abs(
+            along_lane * np.cos(angle) + (table.d[rb] - table.d[ra]) * np.sin(angle)
+        )
+        ds_list.append(np.minimum(along_lane, along_walk))
         dist_list.append(dist[keep])
         k += 1
     if not keys:

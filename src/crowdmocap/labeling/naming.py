@@ -24,7 +24,7 @@ import numpy as np
 
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
-from crowdmocap.labeling.assignment import ParticipantTracks
+from crowdmocap.labeling.assignment import ParticipantTracks, track_heading
 from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.role_swaps import swap_overlapping_chains
@@ -495,6 +495,7 @@ def name_markers(
     # the markers named the first time (see _lateral_profile), and with the odds of
     # each marker being the one seen alone (see lone_role_log_odds).
     log_odds = np.zeros(n_roles)
+    heading = track_heading(ptracks, capture.frame_rate)
     for round_ in range(2):
         for p, frags in enumerate(frags_of):
             if frags.size == 0:
@@ -511,6 +512,7 @@ def name_markers(
                 options,
                 profile=profile,
                 lone_log_odds=log_odds,
+                heading=heading[:, p],
                 halves=halves,
                 thin=thin,
                 n_iterations=n_iterations,
@@ -622,6 +624,7 @@ def _name_participant(
     *,
     profile: FloatArray,
     lone_log_odds: FloatArray,
+    heading: FloatArray,
     halves: list[int],
     thin: int,
     n_iterations: int,
@@ -634,7 +637,11 @@ def _name_participant(
     seen counting :data:`UNINFORMED_WEIGHT` ``**-1`` times more than the others. Chains
     never seen with another marker are read against the nearest frames where the
     body's level is known, and add ``2 sd^2 lone_log_odds`` (see
-    :func:`lone_role_log_odds`; ``sd`` the level's uncertainty there).
+    :func:`lone_role_log_odds`; ``sd`` the level's uncertainty there). ``heading``
+    is the participant's walking direction on every frame (see
+    :func:`~crowdmocap.labeling.assignment.track_heading`): the offsets are read
+    along the lane and along the walk, and each fragment and role takes the better
+    reading (a body faces one or the other).
 
     Returns the role, cost, conflict and misfit of each of ``frags``.
     """
@@ -647,6 +654,7 @@ def _name_participant(
     # Rows of the participant's samples (ascending), and their local fragment.
     local, rows = _rows_of(capture, frags)
     frame_row = table.frame[rows]
+    heading_row = heading[frame_row]
     z_row = table.z[rows]
     # Shoulder height: median height of the participant's samples.
     zr = z_row - np.median(z_row)
@@ -720,25 +728,33 @@ def _name_participant(
                     chain[local[lone_row]], drift**2, minlength=n_local
                 ) / np.maximum(np.bincount(chain[local[lone_row]], minlength=n_local), 1)
                 lone_sd2 = options.name_lone_level_sd_m**2 * np.maximum(sd2[chain], 0.05)
-        cost = np.zeros((n_local, n_roles))
-        fit = np.zeros((n_local, n_roles))
-        for dim, x in enumerate((lat, None, fwd)):
-            tt = template[None, :, dim]
-            if x is None:
-                term = q_z[:, None] - 2 * tt * m_z[:, None] + tt**2
-                cost += term
-                fit += term
-                continue
-            m = np.bincount(local, x, minlength=n_local) / w
-            q = np.bincount(local, x * x, minlength=n_local) / w
-            cost += q[:, None] - 2 * tt * m[:, None] + tt**2
-            xi = np.where(informed, x, 0.0)
-            m = np.bincount(local, xi, minlength=n_local) / w_inf_safe
-            q = np.bincount(local, xi * x, minlength=n_local) / w_inf_safe
-            del xi
-            fit += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
-        cost = np.maximum(cost, 0.0)
-        fit = np.maximum(fit, 0.0)
+        # The offsets read along the lane and along the walking direction (a body
+        # faces one or the other): each fragment and role takes the better reading.
+        cos, sin = np.cos(heading_row), np.sin(heading_row)
+        readings = ((lat, fwd), (fwd * sin + lat * cos, fwd * cos - lat * sin))
+        cost = np.full((n_local, n_roles), np.inf)
+        fit = np.full((n_local, n_roles), np.inf)
+        for lat_x, fwd_x in readings:
+            cost_x = np.zeros((n_local, n_roles))
+            fit_x = np.zeros((n_local, n_roles))
+            for dim, x in enumerate((lat_x, None, fwd_x)):
+                tt = template[None, :, dim]
+                if x is None:
+                    term = q_z[:, None] - 2 * tt * m_z[:, None] + tt**2
+                    cost_x += term
+                    fit_x += term
+                    continue
+                m = np.bincount(local, x, minlength=n_local) / w
+                q = np.bincount(local, x * x, minlength=n_local) / w
+                cost_x += q[:, None] - 2 * tt * m[:, None] + tt**2
+                xi = np.where(informed, x, 0.0)
+                m = np.bincount(local, xi, minlength=n_local) / w_inf_safe
+                q = np.bincount(local, xi * x, minlength=n_local) / w_inf_safe
+                del xi
+                fit_x += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
+            cost = np.minimum(cost, np.maximum(cost_x, 0.0))
+            fit = np.minimum(fit, np.maximum(fit_x, 0.0))
+        del readings, cos, sin
         cost = _pooled_cost(cost, fit, w, w_inf, chain)
         # Even alone, a fragment far from every role (all frames counted) is no marker.
         fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
 
 from crowdmocap.geometry.lane import Lane
 
@@ -132,6 +133,28 @@ def draw_bodies(n: int, *, rng: np.random.Generator, heights: FloatArray | None 
     )
 
 
+#: Speed (m/s) from which the torso faces the walking direction fully (slower: blended
+#: with the lane direction, which a person standing in a jam keeps).
+FULL_HEADING_SPEED = 0.2
+
+
+def _walking_direction(
+    base: FloatArray, along_lane: FloatArray, frame_rate: float, smooth_s: float
+) -> FloatArray:
+    """Unit walking direction ``(F, n, 2)`` of the positions ``base``.
+
+    Averaged over ``smooth_s`` seconds and blended with ``along_lane`` below
+    :data:`FULL_HEADING_SPEED`.
+    """
+    velocity = np.gradient(base, axis=0) * frame_rate
+    size = max(1, round(smooth_s * frame_rate))
+    velocity = uniform_filter1d(velocity, size, axis=0, mode="nearest")
+    speed = np.linalg.norm(velocity, axis=-1, keepdims=True)
+    share = np.clip(speed / FULL_HEADING_SPEED, 0.0, 1.0)
+    blend = share * velocity / np.maximum(speed, 1e-9) + (1.0 - share) * along_lane
+    return blend / np.maximum(np.linalg.norm(blend, axis=-1, keepdims=True), 1e-9)
+
+
 def place_bodies(
     bodies: Bodies,
     lane: Lane,
@@ -141,6 +164,7 @@ def place_bodies(
     *,
     direction: int,
     frame_rate: float,
+    heading_smooth_s: float | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Place the rigs along the lane with gait.
 
@@ -156,6 +180,10 @@ def place_bodies(
         +1 counter-clockwise, -1 clockwise.
     frame_rate
         Frames per second.
+    heading_smooth_s
+        None: the torsos face along the lane. Otherwise they face along each
+        person's walking direction averaged over this many seconds (turning with
+        their drift across the lane), along the lane when standing still.
 
     Returns
     -------
@@ -168,6 +196,8 @@ def place_bodies(
     """
     walk_dir = lane.tangent(s) * direction  # (F, n, 2)
     base = lane.from_lane(s, d)  # (F, n, 2)
+    if heading_smooth_s is not None:
+        walk_dir = _walking_direction(base, walk_dir, frame_rate, heading_smooth_s)
     scale = np.clip(speed / 0.5, 0.0, 1.0)
     freq = np.clip(1.85 * np.sqrt(np.maximum(speed, 0.0) / 1.2), 0.8, 2.3)
     phase = bodies.phase + 2 * np.pi * np.cumsum(freq, axis=0) / frame_rate  # step phase

@@ -48,6 +48,18 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--outer-wall-height", type=float, default=d.outer_wall_height_m)
     g.add_argument("--frame-rate", type=float, default=d.frame_rate, help="(Hz)")
     g.add_argument("--direction", choices=("ccw", "cw"), default="ccw")
+    g.add_argument(
+        "--body-heading",
+        choices=("lane", "walk"),
+        default=d.body_heading,
+        help="torsos face along the lane or along their own walking direction",
+    )
+    g.add_argument(
+        "--heading-smooth",
+        type=float,
+        default=d.heading_smooth_s,
+        help="(s) averaging of the walking direction with --body-heading walk",
+    )
     g.add_argument("--cameras", type=int, default=d.n_cameras, help="cameras on a ring")
     g.add_argument(
         "--camera-positions",
@@ -108,6 +120,8 @@ def options_from_args(args: argparse.Namespace) -> SceneOptions:
         duration_s=args.seconds,
         frame_rate=args.frame_rate,
         direction=1 if args.direction == "ccw" else -1,
+        body_heading=args.body_heading,
+        heading_smooth_s=args.heading_smooth,
         n_cameras=args.cameras,
         camera_positions=_cameras(args.camera_positions),
         min_cameras=args.min_cameras,

@@ -11,6 +11,7 @@ from crowdmocap.errors import ConfigError
 __all__ = ["LANES", "LOSS_MODELS", "SceneOptions"]
 
 LANES: Final = ("circle", "oval")
+BODY_HEADINGS: Final = ("lane", "walk")
 LOSS_MODELS: Final = ("cameras", "markov")
 
 
@@ -52,6 +53,11 @@ class SceneOptions:
         Capture frame rate.
     direction
         +1 walks counter-clockwise seen from above, -1 clockwise.
+    body_heading, heading_smooth_s
+        Where the torsos face: ``"lane"`` along the lane, ``"walk"`` along each
+        person's own walking direction (their sideways drift turns them), averaged
+        over ``heading_smooth_s``; replayed real walking drifts across the lane by
+        about 19 degrees (sd over 0.5 s) on the CroMa oval files.
     n_cameras
         Cameras on a ring outside the outer wall (ignored when ``camera_positions``).
     camera_positions
@@ -137,6 +143,8 @@ class SceneOptions:
     duration_s: float = 30.0
     frame_rate: float = 120.0
     direction: int = 1
+    body_heading: str = "lane"
+    heading_smooth_s: float = 0.5
     n_cameras: int = 12
     camera_positions: tuple[tuple[float, float, float], ...] | None = None
     camera_height_m: float = 3.0
@@ -185,6 +193,11 @@ class SceneOptions:
                 f"Expected loss_model to be one of {', '.join(LOSS_MODELS)}, "
                 f"but got {self.loss_model!r}."
             )
+        if self.body_heading not in BODY_HEADINGS:
+            raise ConfigError(
+                f"Expected body_heading to be one of {', '.join(BODY_HEADINGS)}, "
+                f"but got {self.body_heading!r}."
+            )
         if self.direction not in (1, -1):
             raise ConfigError(
                 f"Expected direction +1 (counter-clockwise) or -1 (clockwise), "
@@ -212,6 +225,7 @@ class SceneOptions:
             "time_gap_s",
             "min_spacing_m",
             "relaxation_s",
+            "heading_smooth_s",
         ):
             _positive(name, float(getattr(self, name)))
         for name in (

@@ -161,6 +161,7 @@ def simulate_trial(
         walk.speed,
         direction=options.direction,
         frame_rate=options.frame_rate,
+        heading_smooth_s=options.heading_smooth_s if options.body_heading == "walk" else None,
     )
     cameras = place_cameras(options, lane)
     n_dropouts = 0

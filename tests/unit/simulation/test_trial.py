@@ -158,6 +158,40 @@ def test_body_faces_the_walking_direction(trial: SimulatedTrial):
     assert np.all((head > 1.5) & (head < 2.0))
 
 
+def _shoulder_angle_from_lane(trial: SimulatedTrial) -> np.ndarray:
+    """Angle (degrees) of every torso from the lane's direction (perpendicular of
+    R -> L against the lane's tangent), moving frames only."""
+    markers = trial.markers_true
+    left = markers[:, :, 1, :2] - markers[:, :, 2, :2]
+    facing = np.stack((left[..., 1], -left[..., 0]), axis=-1)  # L - R turned by -90
+    s, _ = trial.lane.to_lane(trial.trajectories.positions[..., :2])
+    tangent = trial.lane.tangent(s)
+    angle = np.degrees(
+        np.arctan2(
+            tangent[..., 0] * facing[..., 1] - tangent[..., 1] * facing[..., 0],
+            np.sum(tangent * facing, axis=-1),
+        )
+    )
+    velocity = np.gradient(trial.trajectories.positions[..., :2], axis=0)
+    moving = np.linalg.norm(velocity, axis=-1) * trial.capture.frame_rate > 0.3
+    return angle[moving]
+
+
+def test_torsos_face_their_walk_with_body_heading_walk():
+    """Replayed real walking drifts across the lane: with ``body_heading="walk"`` the
+    torsos turn with it (far more spread from the lane's direction than the gait's
+    few degrees of yaw), and stay facing forwards (within 90 degrees)."""
+    along = _trial(n_participants=12, duration_s=20.0, lane="oval")
+    turned = _trial(n_participants=12, duration_s=20.0, lane="oval", body_heading="walk")
+    spread_along = float(np.std(_shoulder_angle_from_lane(along)))
+    spread_turned = float(np.std(_shoulder_angle_from_lane(turned)))
+    assert spread_along < 6.0
+    assert spread_turned > spread_along + 1.0
+    assert np.all(np.abs(_shoulder_angle_from_lane(turned)) < 90.0)
+    with pytest.raises(ConfigError, match="body_heading"):
+        SceneOptions(body_heading="sideways")
+
+
 def test_order_along_the_lane_is_kept(trial: SimulatedTrial):
     s, _ = trial.lane.to_lane(trial.trajectories.positions[..., :2])
     unwrapped = trial.lane.unwrap(s, axis=0)
