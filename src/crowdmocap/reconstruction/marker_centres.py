@@ -44,20 +44,30 @@ RIDGE = 1e-6
 MAX_ANCHOR_SHIFT = 0.08
 
 
-def _min_variance(moments: FloatArray) -> FloatArray:
-    """Weights summing to 1, none negative, of least variance ``w' C w``.
+#: Range of the least-variance weights accepted as they are. Two markers whose errors
+#: are correlated (R and N, a few centimetres apart) legitimately extrapolate a little
+#: (-0.64 / 1.64 measured on a labeled trial); far beyond is the moments' noise.
+WEIGHT_RANGE = (-1.0, 2.0)
 
-    The unconstrained optimum ``C^-1 1`` extrapolates when two markers' errors are
-    strongly correlated in the measured moments (a weight of -2.5 on the head and
-    +2 on each right shoulder marker was seen where a few right-shoulder runs had
-    their names swapped), which turns millimetres of noise into centimetres. With at
-    most four markers every support is tried and the best one without a negative
-    weight is kept (the exact solution of the constrained problem). The moments come
-    from pooled pair differences and need not be a covariance: where they are not
-    positive definite, equal weights.
+
+def _min_variance(moments: FloatArray) -> FloatArray:
+    """Weights summing to 1 of least variance ``w' C w``, within :data:`WEIGHT_RANGE`.
+
+    The optimum ``C^-1 1`` is kept when its weights lie in :data:`WEIGHT_RANGE`. It can
+    extrapolate far when the measured moments make two markers' errors look strongly
+    correlated (-2.5 on the head and +1.6 / +2.0 on the right shoulder markers, seen
+    where a few right-shoulder runs had their names swapped), which turns millimetres
+    of noise into centimetres. Then the best weights with none negative are taken
+    (every support is tried: at most four markers), or equal weights where the moments
+    are not positive definite (pooled pair differences need not form a covariance).
     """
     n = moments.shape[0]
     equal = np.full(n, 1.0 / n)
+    free = np.linalg.solve(moments, np.ones(n))
+    if np.all(np.isfinite(free)) and free.sum() > 0:
+        free = free / free.sum()
+        if np.all((free >= WEIGHT_RANGE[0]) & (free <= WEIGHT_RANGE[1])):
+            return free
     try:
         np.linalg.cholesky(moments)
     except np.linalg.LinAlgError:

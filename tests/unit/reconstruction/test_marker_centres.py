@@ -37,46 +37,44 @@ def test_anchor_sums_fit_bit_for_bit_as_full_window_sums(rng: np.random.Generato
                 assert g.tobytes() == e.tobytes()
 
 
-def test_min_variance_weights_never_extrapolate(rng: np.random.Generator) -> None:
-    """Two markers whose errors are strongly correlated (0.9), a third independent.
+def _correlated(rho: float, sd: tuple[float, float, float]) -> np.ndarray:
+    """Error moments of three markers, the first two correlated by ``rho``."""
+    corr = np.array([[1.0, rho, 0.0], [rho, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    return corr * np.outer(sd, sd)
 
-    The unconstrained optimum ``C^-1 1`` gives the noisier of the pair a negative
-    weight; the constrained one has none, sums to 1, and no other non-negative
-    weighting (sampled on the simplex) has a smaller variance.
+
+def test_min_variance_weights_extrapolate_only_a_little(rng: np.random.Generator) -> None:
+    """Two markers whose errors are correlated, a third independent.
+
+    At 0.9 the optimum ``C^-1 1`` gives the noisier of the pair -0.34: kept as it is.
+    At 0.98 it gives -1.95 and +2.92, beyond ``WEIGHT_RANGE``: the best non-negative
+    weights are taken instead (no weighting sampled on the simplex does better).
     """
-    sd = np.array([0.01, 0.03, 0.02])
-    corr = np.array([[1.0, 0.9, 0.0], [0.9, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    moments = corr * np.outer(sd, sd)
+    moments = _correlated(0.9, (0.01, 0.03, 0.02))
     free = np.linalg.solve(moments, np.ones(3))
-    assert (free / free.sum()).min() < 0
+    np.testing.assert_allclose(_min_variance(moments), free / free.sum())
+    assert _min_variance(moments)[1] == pytest.approx(-0.338, abs=1e-3)
+    moments = _correlated(0.98, (0.01, 0.012, 0.05))
     w = _min_variance(moments)
     assert w.min() >= 0
     assert w.sum() == pytest.approx(1.0)
     samples = rng.dirichlet(np.ones(3), size=5000)
     variances = np.einsum("ki,ij,kj->k", samples, moments, samples)
     assert w @ moments @ w <= variances.min() + 1e-12
-    # Independent errors: the inverse-variance weights, all positive.
-    independent = np.diag(sd**2)
-    expected = sd**-2 / np.sum(sd**-2)
-    np.testing.assert_allclose(_min_variance(independent), expected)
+    # Independent errors: the inverse-variance weights.
+    sd = np.array([0.01, 0.03, 0.02])
+    np.testing.assert_allclose(_min_variance(np.diag(sd**2)), sd**-2 / np.sum(sd**-2))
 
 
 def test_moments_that_are_no_covariance_give_equal_weights() -> None:
     """Moments measured from pooled pair differences may have a negative eigenvalue
-    (a negative variance for the head, seen on a clockwise oval replay): every subset
-    holding it is weighed equally, and the full set always is."""
-    moments = np.array(
-        [
-            [-1e-4, 0.0, 0.0, 0.0],
-            [0.0, 4e-4, 0.0, 0.0],
-            [0.0, 0.0, 1e-4, 0.0],
-            [0.0, 0.0, 0.0, 1e-4],
-        ]
-    )
+    (a negative variance for the head): a subset whose optimum then extrapolates
+    beyond ``WEIGHT_RANGE`` (H, R, N: -1.04 on the head) is weighed equally, and the
+    full set always is."""
+    moments = np.diag([-1e-4, 4e-4, 1e-4, 1e-4])
     table = _weights_from_moments(moments)
     np.testing.assert_allclose(table[0b0011][:2], [0.5, 0.5])
     np.testing.assert_allclose(table[0b1101], [1 / 3, 0.0, 1 / 3, 1 / 3])
     np.testing.assert_allclose(table[0b1111], 0.25)
     # Without the head: inverse variances (L four times noisier than R and N).
     np.testing.assert_allclose(table[0b1110], [0.0, 1 / 9, 4 / 9, 4 / 9], atol=1e-3)
-    assert np.all(table >= 0)
