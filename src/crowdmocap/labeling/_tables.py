@@ -126,10 +126,22 @@ def walking_heading(capture: Capture, table: SampleTable) -> FloatArray:
     idx = np.arange(frag.size)
     lo = np.maximum(idx - half, offset[:-1][frag])
     hi = np.minimum(idx + half, offset[1:][frag] - 1)
-    ds = table.s[hi] - table.s[lo]
-    dd = table.d[hi] - table.d[lo]
-    moving = np.abs(ds) >= HEADING_MIN_TRAVEL_M
-    angle = np.arctan(dd / np.where(moving, ds, 1.0))
+    return heading_from_travel(table.s[hi] - table.s[lo], table.d[hi] - table.d[lo])
+
+
+def heading_from_travel(
+    ds: FloatArray, dd: FloatArray, valid: np.ndarray | None = None
+) -> FloatArray:
+    """Angle (rad) from the lane of a travel ``ds`` along it and ``dd`` across it.
+
+    At most :data:`HEADING_MAX_RAD` either way; 0 where the travel along the lane is
+    under :data:`HEADING_MIN_TRAVEL_M`, not finite, or ``valid`` is False.
+    """
+    with np.errstate(invalid="ignore"):
+        moving = np.isfinite(ds) & np.isfinite(dd) & (np.abs(ds) >= HEADING_MIN_TRAVEL_M)
+    if valid is not None:
+        moving &= valid
+    angle = np.arctan(np.where(moving, dd, 0.0) / np.where(moving, ds, 1.0))
     return np.where(moving, np.clip(angle, -HEADING_MAX_RAD, HEADING_MAX_RAD), 0.0)
 
 

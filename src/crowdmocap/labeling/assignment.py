@@ -15,12 +15,11 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import (
     HEADING_HALF_WINDOW_S,
-    HEADING_MAX_RAD,
-    HEADING_MIN_TRAVEL_M,
     FloatArray,
     IntArray,
     SampleTable,
     circular_difference,
+    heading_from_travel,
 )
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, flow_path
@@ -197,13 +196,9 @@ def track_heading(ptracks: ParticipantTracks, frame_rate: float) -> FloatArray:
     if s.shape[0] > 2 * half:
         ds[half:-half] = s[2 * half :] - s[: -2 * half]
         dd[half:-half] = d[2 * half :] - d[: -2 * half]
-    with np.errstate(invalid="ignore"):
-        moving = np.isfinite(ds) & np.isfinite(dd) & (np.abs(ds) >= HEADING_MIN_TRAVEL_M)
     # Only where the walker is seen: across a gap the track is a guess, and a ghost
     # there must not pass for a turned shoulder.
-    moving &= np.asarray(ptracks.measured, dtype=bool)
-    angle = np.arctan(np.where(moving, dd, 0.0) / np.where(moving, ds, 1.0))
-    return np.where(moving, np.clip(angle, -HEADING_MAX_RAD, HEADING_MAX_RAD), 0.0)
+    return heading_from_travel(ds, dd, np.asarray(ptracks.measured, dtype=bool))
 
 
 def _signed(
