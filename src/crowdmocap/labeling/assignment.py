@@ -228,13 +228,23 @@ def assign_fragments(
     ptracks: ParticipantTracks,
     options: LabelingOptions,
     *,
+    owner: IntArray | None = None,
     n_candidates: int = 3,
     chunk_samples: int = 1 << 16,
 ) -> FragmentAssignment:
     """Give every fragment to the participant whose centre it follows best.
 
     A fragment is kept by a participant when its mean distance to the centre is below
-    ``assign_mean_distance_m`` and its largest below ``assign_max_distance_m``.
+    ``assign_mean_distance_m``, its largest below ``assign_max_distance_m`` and its
+    drift within the limits of :class:`~crowdmocap.labeling.options.LabelingOptions`.
+
+    ``owner`` (``(n_fragments,)``, -1 for none) names, for a fragment that no
+    participant keeps so, the participant whose chain grouped it with other markers
+    seen at the same time: that participant keeps it within the distance limits
+    whatever its drift, unless it stays still while they move on (see
+    ``assign_still_m``). A body turned from the lane, or creeping in a jam, moves its
+    shoulders along the lane against its centre; a ghost the walker passes does not
+    move with them.
     """
     n_frag = capture.n_fragments
     n_p = ptracks.n_participants
@@ -262,10 +272,13 @@ def assign_fragments(
         )
         ref = np.where(np.isfinite(ref), ref, np.inf)
         cand[c0 : c0 + step] = np.argsort(ref, axis=1)[:, :k]
+    if owner is not None:  # one more column: the owner (or a placeholder)
+        cand = np.column_stack((cand, np.maximum(owner, 0)))
+    n_col = cand.shape[1]
     heading = track_heading(ptracks, capture.frame_rate)
-    means = np.empty((n_frag, k))
-    maxes = np.empty((n_frag, k))
-    drift = np.empty((n_frag, k))
+    means = np.empty((n_frag, n_col))
+    maxes = np.empty((n_frag, n_col))
+    drift = np.empty((n_frag, n_col))
     # Fragments in chunks of about ``chunk_samples`` samples: the per-sample
     # temporaries stay small whatever the trial's length.
     bounds = np.searchsorted(offset, np.arange(0, int(offset[-1]), chunk_samples), side="right")
@@ -275,14 +288,15 @@ def assign_fragments(
         rows = np.arange(r0, r1)
         local = offset[f0:f1] - r0
         repeat = np.diff(offset[f0 : f1 + 1])
-        for j in range(k):
+        for j in range(n_col):
             who = np.repeat(cand[f0:f1, j], repeat)
             cost = sample_costs(
                 table, rows, who, ptracks, options.assign_lateral_tolerance_m, heading
             )
             means[f0:f1, j] = np.add.reduceat(cost, local) / repeat
             maxes[f0:f1, j] = np.maximum.reduceat(cost, local)
-    for j in range(k):
+    still = np.zeros(n_frag, dtype=bool)
+    for j in range(n_col):
         # Along the lane or along the walking direction, whichever moved less (a body
         # turning with its walk moves its shoulders along the lane).
         lane_end, walk_end = _signed(table, offset[1:] - 1, cand[:, j], ptracks, heading)
@@ -304,22 +318,35 @@ def assign_fragments(
             lane_shift > options.assign_max_drift_ratio * moved
         )
         drift[:, j] = np.where(stays, np.inf, shift)
+        if j == k:  # the owner's column
+            own = np.hypot(
+                circular_difference(
+                    table.s_wrapped[offset[1:] - 1], table.s_wrapped[offset[:-1]], ptracks.period
+                ),
+                table.d[offset[1:] - 1] - table.d[offset[:-1]],
+            )
+            still = stays & (
+                own < np.maximum(options.assign_still_m, options.assign_still_ratio * moved)
+            )
     # A long fragment's offset from the centre changes with the markers seen beside it
     # (the centre is theirs): its allowed drift grows with its duration.
     drift_limit = (
         options.assign_max_drift_m
         + options.assign_drift_growth_m_per_s * capture.fragment_length / capture.frame_rate
     )
-    ok = (
-        (means < options.assign_mean_distance_m)
-        & (maxes < options.assign_max_distance_m)
-        & (drift < drift_limit[:, None])
-    )
-    score = np.where(ok, means, np.inf)
+    near = (means < options.assign_mean_distance_m) & (maxes < options.assign_max_distance_m)
+    ok = near[:, :k] & (drift[:, :k] < drift_limit[:, None])
+    score = np.where(ok, means[:, :k], np.inf)
     order = np.argsort(score, axis=1)
     idx = np.arange(n_frag)
     best = order[:, 0]
     participant = np.where(np.isfinite(score[idx, best]), cand[idx, best], -1)
+    mean_cost, max_cost = means[idx, best], maxes[idx, best]
+    if owner is not None:
+        kept = (participant < 0) & (owner >= 0) & near[:, k] & ~still
+        participant = np.where(kept, owner, participant)
+        mean_cost = np.where(kept, means[:, k], mean_cost)
+        max_cost = np.where(kept, maxes[:, k], max_cost)
     if k > 1:
         second = order[:, 1]
         runner = cand[idx, second]
@@ -329,8 +356,8 @@ def assign_fragments(
         runner_cost = np.full(n_frag, np.inf)
     return FragmentAssignment(
         participant=participant.astype(np.int64),
-        mean_cost=means[idx, best],
-        max_cost=maxes[idx, best],
+        mean_cost=mean_cost,
+        max_cost=max_cost,
         runner_up=runner.astype(np.int64),
         runner_up_cost=runner_cost,
     )

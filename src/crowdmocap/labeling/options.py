@@ -137,6 +137,13 @@ class LabelingOptions:
         ``assign_min_relative_drift_m`` and by more than this share of the distance the
         participant's centre covers meanwhile (a ghost that stays put while a slow
         walker passes it).
+    assign_still_m, assign_still_ratio
+        A fragment that the grouping joined with other markers of a participant's chain
+        stays that participant's whatever the drift limits above say (a body turned from
+        the lane, or creeping in a jam, moves its shoulders along the lane against the
+        centre), unless it stays put as above and, meanwhile, moves itself less than
+        ``assign_still_m`` or than ``assign_still_ratio`` of the distance the
+        participant's centre covers.
     """
 
     ghost_rule: str = "comotion"
@@ -188,6 +195,8 @@ class LabelingOptions:
     assign_drift_growth_m_per_s: float = 0.02
     assign_max_drift_ratio: float = 0.7
     assign_min_relative_drift_m: float = 0.04
+    assign_still_m: float = 0.03
+    assign_still_ratio: float = 0.5
 
     def __post_init__(self) -> None:
         if self.ghost_rule not in GHOST_RULES:
@@ -212,6 +221,8 @@ class LabelingOptions:
             "link_gate_m",
             "assign_mean_distance_m",
             "assign_max_distance_m",
+            "assign_still_m",
+            "assign_still_ratio",
             "jump_distance_m",
             "name_continuity_gap_s",
             "name_continuity_distance_m",

@@ -291,8 +291,13 @@ def label_capture(
     n_out = target if n_participants is not None else n_found
     names = participant_ids(max(n_out, n_found))
 
-    # Assignment of every fragment (short ones included) to a participant.
-    assignment = assign_fragments(cap, table, ptracks, options)
+    # Assignment of every fragment (short ones included) to a participant; a fragment
+    # grouped with other markers of a participant's chain may stay theirs.
+    owner_of_group = np.full(max(tracks.n_groups, 1), -1, dtype=np.int64)
+    for p, groups_p in enumerate(members):
+        owner_of_group[groups_p[is_multi[groups_p]]] = p
+    owner = np.where(group >= 0, owner_of_group[np.maximum(group, 0)], -1)
+    assignment = assign_fragments(cap, table, ptracks, options, owner=owner)
     participant = np.where(eligible, assignment.participant, -1)
     participant[static[np.maximum(group, 0)] & (group >= 0)] = -1
     # Forced links / forbidden pairs on the final participants.

@@ -118,3 +118,28 @@ def test_drift_allowed_grows_with_the_fragment_duration():
         cap, ptracks = _drifting_marker(seconds, 0.15, speed)
         result = assign_fragments(cap, SampleTable.build(cap, LANE), ptracks, options)
         assert result.participant.tolist() == [expected], (seconds, options)
+
+
+def test_owner_keeps_a_turning_shoulder_but_not_a_ghost_it_passes():
+    """A walker creeping at 0.1 m/s turns: over 0.5 s one of its shoulder markers goes
+    from 0.05 m ahead of the centre to 0.05 m behind it (0.1 m of drift, twice what the
+    centre covers: it looks like a marker staying put). The grouping joined it with the
+    walker's other markers (``owner``), and it moves itself (0.05 m the other way), so
+    the walker keeps it. A static ghost the same walker passes, grouped with it too,
+    moves by nothing: it stays nobody's. Without an owner both are nobody's.
+    """
+    cap, ptracks = _drifting_marker(0.5, 0.1, 0.1)
+    table = SampleTable.build(cap, LANE)
+    options = LabelingOptions()
+    assert assign_fragments(cap, table, ptracks, options).participant.tolist() == [-1]
+    owned = assign_fragments(cap, table, ptracks, options, owner=np.array([0]))
+    assert owned.participant.tolist() == [0]
+    assert owned.mean_cost[0] < options.assign_mean_distance_m
+
+    cap, ptracks = _one_walker(0.25)
+    table = SampleTable.build(cap, LANE)
+    owned = assign_fragments(cap, table, ptracks, options, owner=np.array([0, 0]))
+    assert owned.participant.tolist() == [0, -1]
+    # Not owned: the general rules decide (the ghost is still refused).
+    free = assign_fragments(cap, table, ptracks, options, owner=np.array([-1, -1]))
+    assert free.participant.tolist() == [0, -1]
