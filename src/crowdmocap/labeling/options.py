@@ -137,6 +137,17 @@ class LabelingOptions:
         ``assign_min_relative_drift_m`` and by more than this share of the distance the
         participant's centre covers meanwhile (a ghost that stays put while a slow
         walker passes it).
+    parallel_max_median_ds_m, parallel_max_distance_m, parallel_min_overlap_s
+        Two groups seen together for ``parallel_min_overlap_s`` or more are joined as
+        two parts of one body (a torso turned from the lane splits into two groups)
+        when the median distance of their centres along the lane is under
+        ``parallel_max_median_ds_m``, the centres are never farther apart than
+        ``parallel_max_distance_m``, the median height difference of their lowest
+        markers is under ``parallel_max_height_difference_m`` (one shoulder level) and
+        they never show more than ``max_markers`` markers together (see
+        :mod:`crowdmocap.labeling.parallel_groups`).
+    parallel_max_height_difference_m
+        See above.
     assign_still_m, assign_still_ratio
         A fragment that the grouping joined with other markers of a participant's chain
         stays that participant's whatever the drift limits above say (a body turned from
@@ -196,6 +207,10 @@ class LabelingOptions:
     assign_max_drift_ratio: float = 0.7
     assign_min_relative_drift_m: float = 0.04
     assign_still_m: float = 0.03
+    parallel_max_median_ds_m: float = 0.3
+    parallel_max_distance_m: float = 0.45
+    parallel_min_overlap_s: float = 0.2
+    parallel_max_height_difference_m: float = 0.03
     assign_still_ratio: float = 0.5
 
     def __post_init__(self) -> None:
@@ -223,6 +238,10 @@ class LabelingOptions:
             "assign_max_distance_m",
             "assign_still_m",
             "assign_still_ratio",
+            "parallel_max_median_ds_m",
+            "parallel_max_distance_m",
+            "parallel_min_overlap_s",
+            "parallel_max_height_difference_m",
             "jump_distance_m",
             "name_continuity_gap_s",
             "name_continuity_distance_m",

@@ -41,6 +41,7 @@ from crowdmocap.labeling.linking import (
 from crowdmocap.labeling.naming import name_markers, split_jumps
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.overrides import Overrides
+from crowdmocap.labeling.parallel_groups import join_parallel_groups
 from crowdmocap.labeling.tracks import GroupTracks, build_flow_field, build_group_tracks
 
 __all__ = ["label_capture", "participant_ids"]
@@ -161,8 +162,13 @@ def label_capture(
     grouping = group_fragments(
         cap, table, eligible=eligible, options=options, forbidden=forbidden_frag, pairs=pairs
     )
-    group = grouping.group
-    tracks = build_group_tracks(cap, table, group, grouping.n_groups)
+    tracks = build_group_tracks(cap, table, grouping.group, grouping.n_groups)
+    # Two parts of one turned body seen side by side become one group.
+    group, n_groups, parallel = join_parallel_groups(
+        table, grouping.group, tracks, pairs, options, rate, forbidden=forbidden_frag
+    )
+    if parallel:
+        tracks = build_group_tracks(cap, table, group, n_groups)
     multi = np.flatnonzero(
         np.maximum.reduceat(tracks.count, tracks.offset[:-1]) >= 2
         if tracks.n_groups
@@ -504,6 +510,7 @@ def label_capture(
         "n_split": int(n_frag - capture.n_fragments),
         "n_groups": int(tracks.n_groups),
         "n_group_evictions": int(grouping.n_evicted),
+        "n_parallel_joins": len(parallel),
         "n_tracks": int(keep.size),
         "n_chains": int(linking.n_chains),
         "n_links": int(linking.links.shape[0]),

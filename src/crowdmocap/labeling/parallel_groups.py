@@ -1,0 +1,179 @@
+"""Join the groups that show two parts of one body at the same time.
+
+The grouping reads distances along the lane (the paper's rule) or along each marker's
+walking direction. A torso turned from both (a walker shuffling sideways in a jam, or
+turning while nearly still) puts its two shoulders farther apart along the lane than
+the paper's 0.13 m, and the body splits into two groups seen side by side: say its left
+shoulder and head in one, its right-shoulder markers in the other. Downstream, the two
+parallel tracks compete for one walker's links, and the spare one steals a neighbour's.
+
+Two groups seen together are parts of one body when, on the frames where both are seen,
+their centres are close along the lane (median under ``parallel_max_median_ds_m``),
+never farther apart than a body (horizontally, ``parallel_max_distance_m``), their
+lowest markers are at one shoulder level (median difference under
+``parallel_max_height_difference_m``), and they never show more markers together than a
+body carries (``max_markers``). Neighbours in single file walk one behind the other:
+their centres are a spacing apart along the lane (0.4 m or more), their shoulders at
+different heights, and together they soon show more than four markers. Candidate pairs
+come from the fragment pairs the grouping found (seen close on some frame), never from
+all pairs of groups.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
+from crowdmocap.labeling.grouping import FragmentPairs
+from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.tracks import GroupTracks
+
+__all__ = ["join_parallel_groups"]
+
+
+def _overlap_frames(tracks: GroupTracks, a: int, b: int) -> tuple[IntArray, IntArray, IntArray]:
+    """Rows of groups ``a`` and ``b`` on their common frames (both seen), and the frames."""
+    lo = max(int(tracks.start[a]), int(tracks.start[b]))
+    hi = min(int(tracks.stop[a]), int(tracks.stop[b]))
+    if hi <= lo:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    frames = np.arange(lo, hi)
+    ra = tracks.offset[a] + frames - tracks.start[a]
+    rb = tracks.offset[b] + frames - tracks.start[b]
+    both = (tracks.count[ra] > 0) & (tracks.count[rb] > 0)
+    return ra[both], rb[both], frames[both]
+
+
+def _lowest_marker(
+    table: SampleTable, group: IntArray, tracks: GroupTracks, chunk_samples: int = 1 << 18
+) -> FloatArray:
+    """Height of the lowest marker of each group on each frame (rows as ``tracks``)."""
+    low = np.full(int(tracks.offset[-1]), np.inf)
+    for c0 in range(0, table.fragment.size, chunk_samples):
+        g = group[table.fragment[c0 : c0 + chunk_samples]]
+        local = np.flatnonzero(g >= 0)
+        g = g[local]
+        rows = local + c0
+        np.minimum.at(low, tracks.offset[g] + table.frame[rows] - tracks.start[g], table.z[rows])
+    return low
+
+
+def _pair_fits(
+    tracks: GroupTracks,
+    low: FloatArray,
+    a: int,
+    b: int,
+    options: LabelingOptions,
+    min_frames: int,
+) -> float:
+    """Median distance along the lane of two groups that fit one body, else inf."""
+    ra, rb, _ = _overlap_frames(tracks, a, b)
+    if ra.size < min_frames:
+        return np.inf
+    if not np.median(np.abs(low[ra] - low[rb])) < options.parallel_max_height_difference_m:
+        return np.inf
+    along = np.abs(circular_difference(tracks.s[ra], tracks.s[rb], tracks.period))
+    median = float(np.median(along))
+    if not median < options.parallel_max_median_ds_m:
+        return np.inf
+    across = tracks.d[ra] - tracks.d[rb]
+    if not np.hypot(along, across).max() < options.parallel_max_distance_m:
+        return np.inf
+    return median
+
+
+def join_parallel_groups(
+    table: SampleTable,
+    group: IntArray,
+    tracks: GroupTracks,
+    pairs: FragmentPairs,
+    options: LabelingOptions,
+    frame_rate: float,
+    *,
+    forbidden: frozenset[tuple[int, int]] = frozenset(),
+) -> tuple[IntArray, int, list[tuple[int, int, float]]]:
+    """Join the groups that are two parts of one body (see the module's docstring).
+
+    Parameters
+    ----------
+    table
+        The capture's sample table.
+    group
+        ``(n_fragments,)`` group of each fragment (-1: none).
+    tracks
+        The groups' centre tracks.
+    pairs
+        Fragment pairs seen close together (:func:`~.grouping.find_fragment_pairs`).
+    options
+        Labeling options.
+    frame_rate
+        Frames per second.
+    forbidden
+        Fragment pairs ``(a, b)`` that must never share a group.
+
+    Returns
+    -------
+    group, n_groups, joins
+        Groups renumbered ``0..n_groups-1`` after the joins, and ``(group a, group b,
+        median distance along the lane)`` of each join (numbers before the joins).
+    """
+    n_groups = tracks.n_groups
+    if n_groups < 2 or pairs.n_pairs == 0:
+        return group, n_groups, []
+    ga, gb = group[pairs.first], group[pairs.second]
+    split = (ga >= 0) & (gb >= 0) & (ga != gb)
+    ga, gb = ga[split], gb[split]
+    keys = np.unique(np.minimum(ga, gb) * n_groups + np.maximum(ga, gb))
+    min_frames = max(1, round(options.parallel_min_overlap_s * frame_rate))
+    low = _lowest_marker(table, group, tracks)
+    candidates: list[tuple[float, int, int]] = []
+    for key in keys.tolist():
+        a, b = divmod(int(key), n_groups)
+        cost = _pair_fits(tracks, low, a, b, options, min_frames)
+        if np.isfinite(cost):
+            candidates.append((cost, a, b))
+    if not candidates:
+        return group, n_groups, []
+    candidates.sort()
+    parent = np.arange(n_groups)
+    members: dict[int, list[int]] = {g: [g] for g in range(n_groups)}
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    def markers_together(ma: list[int], mb: list[int]) -> int:
+        """Most markers the two sets of groups show on one frame."""
+        lo = int(min(tracks.start[g] for g in ma + mb))
+        hi = int(max(tracks.stop[g] for g in ma + mb))
+        count_a = np.zeros(hi - lo, dtype=np.int64)
+        count_b = np.zeros(hi - lo, dtype=np.int64)
+        for groups, count in ((ma, count_a), (mb, count_b)):
+            for g in groups:
+                rows = tracks.block(g)
+                count[tracks.start[g] - lo : tracks.stop[g] - lo] += tracks.count[rows]
+        both = (count_a > 0) & (count_b > 0)
+        return int((count_a + count_b)[both].max()) if both.any() else 0
+
+    apart = [
+        (int(group[x]), int(group[y])) for x, y in forbidden if group[x] >= 0 and group[y] >= 0
+    ]
+    joins: list[tuple[int, int, float]] = []
+    for cost, a, b in candidates:
+        ra, rb = root(a), root(b)
+        if ra == rb or any({root(x), root(y)} == {ra, rb} for x, y in apart):
+            continue
+        if markers_together(members[ra], members[rb]) > options.max_markers:
+            continue
+        parent[rb] = ra
+        members[ra].extend(members.pop(rb))
+        joins.append((a, b, cost))
+    if not joins:
+        return group, n_groups, []
+    roots = np.array([root(g) for g in range(n_groups)])
+    _, renumber = np.unique(roots, return_inverse=True)
+    out = np.where(group >= 0, renumber[np.maximum(group, 0)], -1)
+    return out.astype(np.int64), int(renumber.max()) + 1, joins

@@ -1,0 +1,90 @@
+"""Two parts of one turned body, grouped apart, are joined; neighbours are not."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.geometry.lane import CircleLane
+from crowdmocap.labeling._tables import SampleTable
+from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
+from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.parallel_groups import join_parallel_groups
+from crowdmocap.labeling.tracks import build_group_tracks
+
+RATE = 120.0
+LANE = CircleLane(2.0)
+#: H, L, R, N: forward offset, offset to the left, height (m).
+RIG = ((0.04, 0.0, 1.62), (0.0, 0.2, 1.42), (0.0, -0.2, 1.42), (-0.03, -0.1, 1.43))
+
+
+def _body(
+    s: np.ndarray, turn_deg: float, *, shoulders: float = 1.42, d0: float = 0.0
+) -> np.ndarray:
+    """``(n, 4, 3)`` markers of a walker at ``s`` and ``d0`` across the lane, its torso
+    turned ``turn_deg`` from the lane's direction."""
+    phi = np.radians(turn_deg)
+    forward = np.array([np.cos(phi), np.sin(phi)])  # in (s, d)
+    left = np.array([np.sin(phi), -np.cos(phi)])  # d points outwards: left is inwards
+    out = np.empty((s.size, 4, 3))
+    for k, (f, lat, z) in enumerate(RIG):
+        off = f * forward + lat * left
+        out[:, k, :2] = LANE.from_lane(s + off[0], np.full(s.size, d0 + off[1]))
+        out[:, k, 2] = z + shoulders - 1.42
+    return out
+
+
+def _join(dense: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Groups of the points of ``dense`` before and after the join."""
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], RATE, units="m")
+    table = SampleTable.build(cap, LANE)
+    options = LabelingOptions()
+    eligible = np.ones(cap.n_fragments, dtype=bool)
+    pairs = find_fragment_pairs(cap, table, eligible=eligible, options=options)
+    grouping = group_fragments(cap, table, eligible=eligible, options=options, pairs=pairs)
+    tracks = build_group_tracks(cap, table, grouping.group, grouping.n_groups)
+    joined, n_groups, _ = join_parallel_groups(table, grouping.group, tracks, pairs, options, RATE)
+    point = cap.fragment_point
+    return grouping.group[np.argsort(point)], joined[np.argsort(point)], n_groups
+
+
+def test_a_body_turned_60_degrees_is_one_group_again():
+    """A walker creeping at 0.2 m/s with its torso turned 60 degrees from the lane:
+    its shoulders, 0.4 m apart, are 0.35 m apart along the lane, beyond the paper's
+    rules (0.13 m mean, 0.33 m at most). The grouping leaves the left shoulder alone
+    beside the head and right-shoulder markers; the two groups are joined."""
+    n = 120
+    s = 1.0 + 0.2 * np.arange(n) / RATE
+    before, after, n_groups = _join(_body(s, 60.0))
+    assert len(set(before.tolist())) == 2
+    assert before[0] == before[2] == before[3]
+    assert n_groups == 1
+    assert np.all(after == after[0])
+
+
+def test_neighbours_with_shoulders_at_other_heights_stay_apart():
+    """A neighbour's lone left shoulder 0.25 m behind a walker's head and right
+    shoulders (lane-facing, so they group as usual), its shoulders 8 cm lower: the
+    centres are close enough along the lane to be one turned body, the heights are
+    not. At the walker's shoulder level it would be taken (a limit of the rule)."""
+    n = 120
+    s = 1.0 + 0.2 * np.arange(n) / RATE
+    for drop, joined in ((0.08, False), (0.0, True)):
+        walker = _body(s, 0.0)
+        neighbour = _body(s - 0.25, 0.0, shoulders=1.42 - drop)
+        dense = np.concatenate((walker[:, [0, 2, 3]], neighbour[:, [1]]), axis=1)
+        before, after, _ = _join(dense)
+        assert len(set(before.tolist())) == 2, drop
+        assert bool(after[3] == after[0]) is joined, drop
+
+
+def test_two_bodies_showing_six_markers_are_never_one():
+    """Two walkers side by side (a wide lane), each turned 60 degrees and seen
+    through three markers, as close as the parts of one body: whatever the grouping
+    and the join make of them, no group shows more than four markers at once."""
+    n = 120
+    s = 1.0 + 0.2 * np.arange(n) / RATE
+    first = _body(s, 60.0, d0=-0.15)[:, [0, 1, 2]]
+    second = _body(s, 60.0, d0=0.15)[:, [0, 1, 3]]
+    _, after, _ = _join(np.concatenate((first, second), axis=1))
+    assert np.bincount(after).max() <= 4
