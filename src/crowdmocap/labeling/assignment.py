@@ -222,6 +222,43 @@ def _signed(
     return np.where(np.isfinite(along), along, 10.0), np.where(np.isfinite(walk), walk, 10.0)
 
 
+def rigid_with_companions(
+    capture: Capture, group: IntArray, frags: IntArray, max_range_m: float, min_travel_m: float
+) -> np.ndarray:
+    """True for each of ``frags`` that moves as one rigid body with its companions.
+
+    The companions of a fragment are the other fragments of its group seen with it;
+    over the frames both are seen, the 3-D distance to every one of them must vary by
+    less than ``max_range_m``, and one of them at least must travel ``min_travel_m`` or
+    more meanwhile (else the distance says nothing). Two companions at least: a walker
+    passing a still point beside it keeps its distance to that point nearly constant
+    for a while (moving at right angles to it), but not to two of its markers.
+    """
+    out = np.zeros(frags.size, dtype=bool)
+    if frags.size == 0:
+        return out
+    offset, start, stop = capture.fragment_offset, capture.fragment_start, capture.fragment_stop
+    order = np.argsort(group, kind="stable")
+    bounds = np.searchsorted(group[order], np.arange(int(group.max()) + 2))
+    for i, f in enumerate(frags.tolist()):
+        g = int(group[f])
+        if g < 0:
+            continue
+        others = order[bounds[g] : bounds[g + 1]]
+        others = others[(others != f) & (start[others] < stop[f]) & (stop[others] > start[f])]
+        spread = np.inf if others.size < 2 else 0.0
+        travel = 0.0
+        for o in others.tolist():
+            lo, hi = max(int(start[o]), int(start[f])), min(int(stop[o]), int(stop[f]))
+            x = capture.samples[offset[o] + lo - start[o] : offset[o] + hi - start[o]]
+            y = capture.samples[offset[f] + lo - start[f] : offset[f] + hi - start[f]]
+            dist = np.linalg.norm(x - y, axis=1)
+            spread = max(spread, float(dist.max() - dist.min()))
+            travel = max(travel, float(np.linalg.norm(x[-1] - x[0])))
+        out[i] = spread < max_range_m and travel >= min_travel_m
+    return out
+
+
 def assign_fragments(
     capture: Capture,
     table: SampleTable,
@@ -229,6 +266,7 @@ def assign_fragments(
     options: LabelingOptions,
     *,
     owner: IntArray | None = None,
+    group: IntArray | None = None,
     n_candidates: int = 3,
     chunk_samples: int = 1 << 16,
 ) -> FragmentAssignment:
@@ -242,9 +280,12 @@ def assign_fragments(
     participant keeps so, the participant whose chain grouped it with other markers
     seen at the same time: that participant keeps it within the distance limits
     whatever its drift, unless it stays still while they move on (see
-    ``assign_still_m``). A body turned from the lane, or creeping in a jam, moves its
-    shoulders along the lane against its centre; a ghost the walker passes does not
-    move with them.
+    ``assign_still_m``) and, with ``group`` (each fragment's group), is not rigid with
+    the markers of its group seen with it (``assign_rigid_range_m``, see
+    :func:`rigid_with_companions`). A body turned
+    from the lane, or creeping in a jam, moves its shoulders along the lane against its
+    centre, and a shoulder it turns about barely moves at all while the centre does;
+    a ghost the walker passes does not keep its distance to the walker's markers.
     """
     n_frag = capture.n_fragments
     n_p = ptracks.n_participants
@@ -318,7 +359,7 @@ def assign_fragments(
             lane_shift > options.assign_max_drift_ratio * moved
         )
         drift[:, j] = np.where(stays, np.inf, shift)
-        if j == k:  # the owner's column
+        if owner is not None and j == k:  # the owner's column
             own = np.hypot(
                 circular_difference(
                     table.s_wrapped[offset[1:] - 1], table.s_wrapped[offset[:-1]], ptracks.period
@@ -328,6 +369,16 @@ def assign_fragments(
             still = stays & (
                 own < np.maximum(options.assign_still_m, options.assign_still_ratio * moved)
             )
+            if group is not None:
+                check = np.flatnonzero(still & (owner >= 0))
+                rigid = rigid_with_companions(
+                    capture,
+                    group,
+                    check,
+                    options.assign_rigid_range_m,
+                    options.assign_rigid_min_travel_m,
+                )
+                still[check[rigid]] = False
     # A long fragment's offset from the centre changes with the markers seen beside it
     # (the centre is theirs): its allowed drift grows with its duration.
     drift_limit = (

@@ -154,7 +154,13 @@ class LabelingOptions:
         the lane, or creeping in a jam, moves its shoulders along the lane against the
         centre), unless it stays put as above and, meanwhile, moves itself less than
         ``assign_still_m`` or than ``assign_still_ratio`` of the distance the
-        participant's centre covers.
+        participant's centre covers, unless it is rigid with the markers of its group
+        seen with it: two of them at least, its 3-D distance to each varying by less
+        than ``assign_rigid_range_m`` while one travels ``assign_rigid_min_travel_m``
+        or more (a shoulder the body turns about barely moves while the centre moves
+        on, but keeps its distance to the other markers).
+    assign_rigid_range_m, assign_rigid_min_travel_m
+        See above.
     """
 
     ghost_rule: str = "comotion"
@@ -212,6 +218,8 @@ class LabelingOptions:
     parallel_min_overlap_s: float = 0.2
     parallel_max_height_difference_m: float = 0.03
     assign_still_ratio: float = 0.5
+    assign_rigid_range_m: float = 0.03
+    assign_rigid_min_travel_m: float = 0.08
 
     def __post_init__(self) -> None:
         if self.ghost_rule not in GHOST_RULES:
@@ -238,6 +246,8 @@ class LabelingOptions:
             "assign_max_distance_m",
             "assign_still_m",
             "assign_still_ratio",
+            "assign_rigid_range_m",
+            "assign_rigid_min_travel_m",
             "parallel_max_median_ds_m",
             "parallel_max_distance_m",
             "parallel_min_overlap_s",

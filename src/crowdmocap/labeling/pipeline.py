@@ -303,7 +303,7 @@ def label_capture(
     for p, groups_p in enumerate(members):
         owner_of_group[groups_p[is_multi[groups_p]]] = p
     owner = np.where(group >= 0, owner_of_group[np.maximum(group, 0)], -1)
-    assignment = assign_fragments(cap, table, ptracks, options, owner=owner)
+    assignment = assign_fragments(cap, table, ptracks, options, owner=owner, group=group)
     participant = np.where(eligible, assignment.participant, -1)
     participant[static[np.maximum(group, 0)] & (group >= 0)] = -1
     # Forced links / forbidden pairs on the final participants.

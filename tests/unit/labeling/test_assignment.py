@@ -143,3 +143,42 @@ def test_owner_keeps_a_turning_shoulder_but_not_a_ghost_it_passes():
     # Not owned: the general rules decide (the ghost is still refused).
     free = assign_fragments(cap, table, ptracks, options, owner=np.array([-1, -1]))
     assert free.participant.tolist() == [0, -1]
+
+
+def test_a_shoulder_the_body_turns_about_stays_its_participants():
+    """A walker turns 60 degrees in 0.5 s about its left shoulder: the shoulder stands
+    still while the centre (between the shoulders) moves 0.17 m along the lane, as a
+    ghost the walker passes would. But it keeps its distances to the right shoulder and
+    the head seen with it (a rigid body): with its group known, the walker keeps it.
+    With the right shoulder alone the rule cannot tell (a walker passing a still point
+    beside it keeps its distance for a while); a ghost the walker passes, grouped with
+    the walker's marker, does not keep its distance either."""
+    n = 60
+    phi = np.radians(np.linspace(0.0, 60.0, n))
+    s_left, d_left = np.full(n, 1.0), np.full(n, 0.2)
+    s_right, d_right = 1.0 + 0.4 * np.sin(phi), 0.2 - 0.4 * np.cos(phi)
+    centre_s, centre_d = (s_left + s_right) / 2, (d_left + d_right) / 2
+    dense = np.full((n, 3, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(s_left, d_left)
+    dense[:, 1, :2] = LANE.from_lane(s_right, d_right)
+    dense[:, 2, :2] = LANE.from_lane(centre_s, centre_d)
+    dense[:, :2, 2] = 1.4
+    dense[:, 2, 2] = 1.65
+    ptracks = ParticipantTracks(
+        centre_s[:, None], centre_d[:, None], np.ones((n, 1), bool), LANE.length
+    )
+    options = LabelingOptions()
+    for markers, expected in (([0, 1, 2], [0, 0, 0]), ([0, 1], [-1, 0])):
+        cap = Capture.from_dense(dense[:, markers], [f"*{k}" for k in markers], 120.0, units="m")
+        table = SampleTable.build(cap, LANE)
+        owner = group = np.zeros(len(markers), dtype=np.int64)
+        alone = assign_fragments(cap, table, ptracks, options, owner=owner)
+        assert alone.participant[0] == -1  # it stays put while the centre moves on
+        with_group = assign_fragments(cap, table, ptracks, options, owner=owner, group=group)
+        assert with_group.participant.tolist() == expected
+
+    cap, ptracks = _one_walker(0.25)
+    table = SampleTable.build(cap, LANE)
+    owner = group = np.array([0, 0])
+    passed = assign_fragments(cap, table, ptracks, options, owner=owner, group=group)
+    assert passed.participant.tolist() == [0, -1]
