@@ -144,9 +144,10 @@ class LabelingOptions:
         ``parallel_max_median_ds_m``, the centres are never farther apart than
         ``parallel_max_distance_m``, the median height difference of their lowest
         markers is under ``parallel_max_height_difference_m`` (one shoulder level) and
-        they never show more than ``max_markers`` markers together (see
+        they show more than ``max_markers`` markers together on
+        ``parallel_max_crowded_share`` of their common frames at most (see
         :mod:`crowdmocap.labeling.parallel_groups`).
-    parallel_max_height_difference_m
+    parallel_max_height_difference_m, parallel_max_crowded_share
         See above.
     assign_still_m, assign_still_ratio
         A fragment that the grouping joined with other markers of a participant's chain
@@ -217,6 +218,7 @@ class LabelingOptions:
     parallel_max_distance_m: float = 0.45
     parallel_min_overlap_s: float = 0.2
     parallel_max_height_difference_m: float = 0.03
+    parallel_max_crowded_share: float = 0.02
     assign_still_ratio: float = 0.5
     assign_rigid_range_m: float = 0.03
     assign_rigid_min_travel_m: float = 0.08
@@ -268,6 +270,11 @@ class LabelingOptions:
             raise ConfigError(
                 f"Expected body_height_range_m = (low, high) with low < high, "
                 f"but got {self.body_height_range_m!r}."
+            )
+        if not 0 <= self.parallel_max_crowded_share < 1:
+            raise ConfigError(
+                "Expected 0 <= parallel_max_crowded_share < 1 (0: never more markers "
+                f"than max_markers), but got {self.parallel_max_crowded_share!r}."
             )
         if not self.name_lone_level_sd_m >= 0:
             raise ConfigError(

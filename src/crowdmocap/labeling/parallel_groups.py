@@ -11,12 +11,13 @@ Two groups seen together are parts of one body when, on the frames where both ar
 their centres are close along the lane (median under ``parallel_max_median_ds_m``),
 never farther apart than a body (horizontally, ``parallel_max_distance_m``), their
 lowest markers are at one shoulder level (median difference under
-``parallel_max_height_difference_m``), and they never show more markers together than a
-body carries (``max_markers``). Neighbours in single file walk one behind the other:
-their centres are a spacing apart along the lane (0.4 m or more), their shoulders at
-different heights, and together they soon show more than four markers. Candidate pairs
-come from the fragment pairs the grouping found (seen close on some frame), never from
-all pairs of groups.
+``parallel_max_height_difference_m``), and they show more markers together than a body
+carries (``max_markers``) on ``parallel_max_crowded_share`` of their common frames at
+most (a ghost or a doubled point beside the body). Neighbours in single file walk one
+behind the other: their centres are a spacing apart along the lane (0.4 m or more), their
+shoulders at different heights, and together they soon show more than four markers.
+Candidate pairs come from the fragment pairs the grouping found (seen close on some
+frame), never from all pairs of groups.
 """
 
 from __future__ import annotations
@@ -145,8 +146,13 @@ def join_parallel_groups(
             i = int(parent[i])
         return i
 
-    def markers_together(ma: list[int], mb: list[int]) -> int:
-        """Most markers the two sets of groups show on one frame."""
+    def too_many(ma: list[int], mb: list[int]) -> bool:
+        """True when the two sets of groups show too many markers together.
+
+        More than one body carries, on more than ``parallel_max_crowded_share`` of
+        their common frames (a ghost moving with a body, or a point doubled, for a few
+        frames is allowed).
+        """
         lo = int(min(tracks.start[g] for g in ma + mb))
         hi = int(max(tracks.stop[g] for g in ma + mb))
         count_a = np.zeros(hi - lo, dtype=np.int64)
@@ -156,7 +162,10 @@ def join_parallel_groups(
                 rows = tracks.block(g)
                 count[tracks.start[g] - lo : tracks.stop[g] - lo] += tracks.count[rows]
         both = (count_a > 0) & (count_b > 0)
-        return int((count_a + count_b)[both].max()) if both.any() else 0
+        if not both.any():
+            return False
+        crowded = (count_a + count_b)[both] > options.max_markers
+        return bool(crowded.mean() > options.parallel_max_crowded_share)
 
     apart = [
         (int(group[x]), int(group[y])) for x, y in forbidden if group[x] >= 0 and group[y] >= 0
@@ -166,7 +175,7 @@ def join_parallel_groups(
         ra, rb = root(a), root(b)
         if ra == rb or any({root(x), root(y)} == {ra, rb} for x, y in apart):
             continue
-        if markers_together(members[ra], members[rb]) > options.max_markers:
+        if too_many(members[ra], members[rb]):
             continue
         parent[rb] = ra
         members[ra].extend(members.pop(rb))

@@ -34,11 +34,13 @@ def _body(
     return out
 
 
-def _join(dense: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Groups of the points of ``dense`` before and after the join."""
+def _join(
+    dense: np.ndarray, options: LabelingOptions | None = None
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Groups of the points of ``dense`` (one fragment each) before and after the join."""
     cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], RATE, units="m")
     table = SampleTable.build(cap, LANE)
-    options = LabelingOptions()
+    options = options or LabelingOptions()
     eligible = np.ones(cap.n_fragments, dtype=bool)
     pairs = find_fragment_pairs(cap, table, eligible=eligible, options=options)
     grouping = group_fragments(cap, table, eligible=eligible, options=options, pairs=pairs)
@@ -88,3 +90,18 @@ def test_two_bodies_showing_six_markers_are_never_one():
     second = _body(s, 60.0, d0=0.15)[:, [0, 1, 3]]
     _, after, _ = _join(np.concatenate((first, second), axis=1))
     assert np.bincount(after).max() <= 4
+
+
+def test_a_doubled_point_for_two_frames_does_not_keep_the_parts_apart():
+    """The turned body of the first test, its right shoulder seen twice (3 cm apart)
+    on 2 of its 120 frames: five markers at once on 1.7 % of the frames. The parts are
+    still joined (up to ``parallel_max_crowded_share``, 2 %), not when none is allowed."""
+    n = 120
+    s = 1.0 + 0.2 * np.arange(n) / RATE
+    body = _body(s, 60.0)
+    double = np.full((n, 1, 3), np.nan)
+    double[60:62, 0] = body[60:62, 2] + (0.0, 0.03, 0.0)
+    dense = np.concatenate((body, double), axis=1)
+    for share, joined in ((0.02, True), (0.0, False)):
+        _, after, _ = _join(dense, LabelingOptions(parallel_max_crowded_share=share))
+        assert bool(after[0] == after[1]) is joined, share
