@@ -535,6 +535,62 @@ def name_markers(
     return Naming(marker, cost_out, conflict, misfit, template, direction)
 
 
+#: Half-window (s) over which the shoulder line's angle is averaged, how far (s) from
+#: the frames that measure it the angle is held, and the least lateral separation (m)
+#: of L and R that measures it (a body turned by more than 60 degrees is not read).
+SHOULDER_HALF_WINDOW_S = 0.25
+SHOULDER_REACH_S = 0.5
+SHOULDER_MIN_SEPARATION_M = 0.2
+
+
+def _turned(lat: FloatArray, fwd: FloatArray, angle: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Lateral and forward offsets read along a body turned by ``angle`` (rad)."""
+    cos, sin = np.cos(angle), np.sin(angle)
+    return fwd * sin + lat * cos, fwd * cos - lat * sin
+
+
+def _shoulder_heading(
+    frame_row: IntArray,
+    role_row: IntArray,
+    lat: FloatArray,
+    fwd: FloatArray,
+    n_frames: int,
+    capture: Capture,
+) -> FloatArray | None:
+    """Angle (rad) of a body's shoulder line on every frame, from its named L and R.
+
+    ``(n_frames,)`` in the convention of :func:`_turned` (0: across the lane): from the
+    frames that show both shoulders (at least :data:`SHOULDER_MIN_SEPARATION_M` apart
+    across), averaged over :data:`SHOULDER_HALF_WINDOW_S` either side, interpolated
+    between them and held :data:`SHOULDER_REACH_S` beyond; 0 farther away. None when
+    fewer than ten frames measure it.
+    """
+
+    def mean_of(role: int, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        sel = role_row == role
+        count = np.bincount(frame_row[sel], minlength=n_frames).astype(np.float64)
+        total = np.bincount(frame_row[sel], x[sel], minlength=n_frames)
+        return total / np.maximum(count, 1.0), count
+
+    lat_l, n_l = mean_of(1, lat)
+    lat_r, n_r = mean_of(2, lat)
+    fwd_l, _ = mean_of(1, fwd)
+    fwd_r, _ = mean_of(2, fwd)
+    across = lat_r - lat_l  # R is to the right: negative
+    ok = (n_l > 0) & (n_r > 0) & (across < -SHOULDER_MIN_SEPARATION_M)
+    if ok.sum() < 10:
+        return None
+    angle = np.where(ok, np.arctan((fwd_r - fwd_l) / np.where(ok, across, -1.0)), 0.0)
+    kernel = np.ones(2 * max(1, round(SHOULDER_HALF_WINDOW_S * capture.frame_rate)) + 1)
+    weight = np.convolve(ok.astype(np.float64), kernel, mode="same")
+    mean = np.convolve(angle, kernel, mode="same") / np.maximum(weight, 1e-12)
+    measured = np.flatnonzero(weight > 0)
+    out = np.interp(np.arange(n_frames), measured, mean[measured])
+    reach = np.ones(2 * round(SHOULDER_REACH_S * capture.frame_rate) + 1)
+    near = np.convolve(ok.astype(np.float64), reach, mode="same") > 0
+    return np.where(near, out, 0.0)
+
+
 def _profile_bin(s: FloatArray, period: float, profile: FloatArray) -> IntArray:
     n_bins = profile.size
     return np.minimum((np.mod(s, period) * (n_bins / period)).astype(np.int64), n_bins - 1)
@@ -708,6 +764,7 @@ def _name_participant(
     cost_out = np.full(n_local, np.inf)
     conflict = np.zeros(n_local, dtype=bool)
     misfit = np.zeros(n_local, dtype=bool)
+    role_row_prev = np.full(rows.size, -1, dtype=np.int64)
     for iteration in range(n_iterations):
         den = np.bincount(frame_row, wgt, minlength=n_frames)[:, None]
         num = np.bincount(frame_row, est * wgt, minlength=n_frames)[:, None]
@@ -728,10 +785,14 @@ def _name_participant(
                     chain[local[lone_row]], drift**2, minlength=n_local
                 ) / np.maximum(np.bincount(chain[local[lone_row]], minlength=n_local), 1)
                 lone_sd2 = options.name_lone_level_sd_m**2 * np.maximum(sd2[chain], 0.05)
-        # The offsets read along the lane and along the walking direction (a body
-        # faces one or the other): each fragment and role takes the better reading.
-        cos, sin = np.cos(heading_row), np.sin(heading_row)
-        readings = ((lat, fwd), (fwd * sin + lat * cos, fwd * cos - lat * sin))
+        # The offsets read along the lane, along the walking direction and along the
+        # shoulder line measured by the last round's L and R (a body faces the lane,
+        # where it walks, or neither): each fragment and role takes the best reading.
+        readings = [(lat, fwd), _turned(lat, fwd, heading_row)]
+        if iteration > 0:
+            body = _shoulder_heading(frame_row, role_row_prev, lat, fwd, n_frames, capture)
+            if body is not None:
+                readings.append(_turned(lat, fwd, body[frame_row]))
         cost = np.full((n_local, n_roles), np.inf)
         fit = np.full((n_local, n_roles), np.inf)
         for lat_x, fwd_x in readings:
@@ -754,7 +815,7 @@ def _name_participant(
                 fit_x += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
             cost = np.minimum(cost, np.maximum(cost_x, 0.0))
             fit = np.minimum(fit, np.maximum(fit_x, 0.0))
-        del readings, cos, sin
+        del readings
         cost = _pooled_cost(cost, fit, w, w_inf, chain)
         # Even alone, a fragment far from every role (all frames counted) is no marker.
         fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)
@@ -801,6 +862,7 @@ def _name_participant(
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]
         role_row = marker[local]
+        role_row_prev = role_row
         good = role_row >= 0
         # Template: median offsets of each role (enough samples only).
         sel = np.arange(0, rows.size, thin)

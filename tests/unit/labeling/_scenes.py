@@ -89,16 +89,25 @@ def bodies(
     direction: NDArray[np.float64] | float,
     heights: NDArray[np.float64],
     widths: NDArray[np.float64] | None = None,
+    turn: NDArray[np.float64] | float = 0.0,
 ) -> NDArray[np.float64]:
     """Marker positions ``(n_frames, n_participants, 4, 3)`` of rigid bodies.
 
     ``s``, ``d`` are ``(n_frames, n_participants)`` centre lane coordinates,
     ``direction`` +1 (counter-clockwise) or -1 per participant, ``heights`` the
-    shoulder heights.
+    shoulder heights, ``turn`` the torsos' angle (rad, to the left) from the lane.
     """
     n_frames, n_people = s.shape
     centre = lane.from_lane(s, d)  # (f, p, 2)
     tangent = lane.tangent(s) * np.asarray(direction, dtype=float).reshape(1, -1, 1)
+    cos, sin = np.cos(turn), np.sin(turn)
+    tangent = np.stack(
+        (
+            cos * tangent[..., 0] - sin * tangent[..., 1],
+            sin * tangent[..., 0] + cos * tangent[..., 1],
+        ),
+        axis=-1,
+    )
     left = np.stack((-tangent[..., 1], tangent[..., 0]), axis=-1)
     skel = np.broadcast_to(SKELETON, (n_people, 4, 3)).copy()
     if widths is not None:
@@ -127,6 +136,7 @@ def make_scene(
     ghosts: list[NDArray[np.float64]] | None = None,
     ghost_starts: list[int] | None = None,
     noise_m: float = 0.002,
+    turn: NDArray[np.float64] | float = 0.0,
 ) -> Scene:
     """Build a scene from centre trajectories in lane coordinates.
 
@@ -136,6 +146,9 @@ def make_scene(
         ``(n_frames, n_participants)`` centre lane coordinates (s may be unwrapped).
     hidden
         ``(n_frames, n_participants)`` True where a whole participant is hidden.
+    turn
+        Torsos' angle (rad, to the left) from the lane, scalar or
+        ``(n_frames, n_participants)``.
     ghosts
         Ghost trajectories, each ``(length, 3)`` lane-frame positions, starting at
         the matching ``ghost_starts`` frame.
@@ -144,7 +157,7 @@ def make_scene(
     n_frames, n_people = s.shape
     heights = 1.35 + 0.15 * rng.random(n_people)
     widths = 0.36 + 0.06 * rng.random(n_people)
-    pos = bodies(s, d, lane, direction, heights, widths)
+    pos = bodies(s, d, lane, direction, heights, widths, turn)
     pos += rng.normal(0.0, noise_m, pos.shape)
     vis = visibility(n_frames, n_people * 4, loss, tau_s * frame_rate, rng)
     vis = vis.reshape(n_frames, n_people, 4)

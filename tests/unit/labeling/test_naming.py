@@ -7,7 +7,7 @@ import pytest
 
 from crowdmocap.data import Capture
 from crowdmocap.geometry.lane import CircleLane
-from crowdmocap.labeling import LabelingOptions, label_capture
+from crowdmocap.labeling import LabelingOptions, label_capture, naming
 from crowdmocap.labeling.naming import find_jumps, split_jumps
 
 from ._metrics import score_scene
@@ -68,3 +68,22 @@ def test_no_jump_in_a_smooth_fragment():
     cap = Capture.from_dense(pos, ["*0"], 120.0, units="m")
     split, _ = split_jumps(cap, LabelingOptions())
     assert split is cap
+
+
+def test_torsos_turned_from_the_lane_and_from_their_walk(monkeypatch):
+    """Six walkers follow the lane but turn their torsos up to 40 degrees either way
+    (a 4 s sway, each its own phase; 30 % loss): neither the lane nor the walking
+    direction is the body's. Turned 40 degrees, a shoulder alone is 0.13 m along the
+    lane from where it belongs, over the naming's misfit limit. The shoulder line
+    measured by the named L and R reads the offsets along the body itself."""
+    rng = np.random.default_rng(1)
+    s, d = single_file(6, 10.0, rng=rng)
+    t = np.arange(s.shape[0])[:, None] / 120.0
+    turn = np.radians(40.0) * np.sin(2 * np.pi * t / 4.0 + np.arange(6)[None, :])
+    scene = make_scene(s, d, rng=rng, loss=0.3, turn=turn)
+    scores = score_scene(scene, label_capture(scene.capture, LANE, n_participants=6))
+    assert scores.right_participant >= 0.99
+    assert scores.right_name_strict >= 0.99
+    monkeypatch.setattr(naming, "_shoulder_heading", lambda *args: None)
+    without = score_scene(scene, label_capture(scene.capture, LANE, n_participants=6))
+    assert without.right_participant < 0.95
