@@ -101,7 +101,7 @@ def static_reflections(
 ) -> BoolArray:
     """True for groups that are long-lived static reflections.
 
-    A group is a reflection when it lasts at least ``static_min_duration_s``, never
+    A group is a reflection when it lasts at least ``static_group_min_duration_s``, never
     holds more than one marker at once, barely moves along the lane (slower than
     ``static_speed_m_per_s`` on average), and the crowd's flow at its place is moving
     (a participant standing in a jam stands in a still crowd).
@@ -111,7 +111,7 @@ def static_reflections(
     if n == 0:
         return out
     duration = (tracks.stop - tracks.start) / frame_rate
-    candidates = np.flatnonzero(duration >= options.static_min_duration_s)
+    candidates = np.flatnonzero(duration >= options.static_group_min_duration_s)
     for g in candidates.tolist():
         rows = tracks.block(g)
         if tracks.count[rows].max() > 1:

@@ -79,6 +79,11 @@ class LabelingOptions:
         A group slower than this over its whole life is static (reflection candidate).
     static_min_duration_s
         A static lone marker lasting longer than this may be a reflection.
+    static_group_min_duration_s
+        A group showing one marker at a time, static for this long while the crowd at
+        its place moves, is a reflection (shorter than ``static_min_duration_s``: a
+        flickering reflection comes back as a new fragment every second or so, and
+        each piece would head or bridge a walker's chain).
     static_radius_m
         A fragment that never leaves a disc of this radius is static.
     static_max_companion_share
@@ -189,6 +194,7 @@ class LabelingOptions:
     assign_lateral_tolerance_m: float = 0.3
     static_speed_m_per_s: float = 0.03
     static_min_duration_s: float = 2.0
+    static_group_min_duration_s: float = 1.0
     static_radius_m: float = 0.05
     static_max_companion_share: float = 0.5
     lane_half_width_m: float = 0.6
@@ -246,6 +252,7 @@ class LabelingOptions:
             "link_gate_m",
             "assign_mean_distance_m",
             "assign_max_distance_m",
+            "static_group_min_duration_s",
             "assign_still_m",
             "assign_still_ratio",
             "assign_rigid_range_m",

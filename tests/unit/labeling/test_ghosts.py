@@ -11,10 +11,11 @@ from crowdmocap.labeling.ghosts import (
     implausible_fragments,
     short_fragments,
     static_fragments,
+    static_reflections,
     still_in_moving_crowd,
 )
 from crowdmocap.labeling.options import LabelingOptions
-from crowdmocap.labeling.tracks import FlowField
+from crowdmocap.labeling.tracks import FlowField, build_group_tracks
 
 LANE = CircleLane(2.0)
 
@@ -80,3 +81,21 @@ def test_swaying_marker_is_not_static():
     pos[:, 0] += 0.1 * np.sin(np.arange(n) / 60)
     cap = _capture([(0, pos)], n)
     assert not static_fragments(cap, LabelingOptions())[0]
+
+
+def test_flickering_reflection_pieces_are_reflections_in_a_moving_crowd():
+    """A reflection that flickers comes back every 1.2 s as a new, lone fragment: each
+    piece, shorter than ``static_min_duration_s`` (2 s), would be kept as a track and
+    could head a walker's chain. As a group (one marker at a time) static for 1 s or
+    more while the crowd around it moves, it is a reflection; in a jam it is not, nor
+    is a piece of 0.5 s."""
+    cap = _capture([(0, _static(144)), (200, _static(60))], 400)
+    table = SampleTable.build(cap, LANE)
+    tracks = build_group_tracks(cap, table, np.array([0, 1]), 2)
+    moving = FlowField(np.full((40, 25), 0.8), 0.25, LANE.length / 25, LANE.length)
+    jam = FlowField(np.zeros((40, 25)), 0.25, LANE.length / 25, LANE.length)
+    options = LabelingOptions()
+    assert static_reflections(tracks, moving, 120.0, options).tolist() == [True, False]
+    assert static_reflections(tracks, jam, 120.0, options).tolist() == [False, False]
+    longer = LabelingOptions(static_group_min_duration_s=2.0)
+    assert static_reflections(tracks, moving, 120.0, longer).tolist() == [False, False]
