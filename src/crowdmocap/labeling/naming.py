@@ -581,13 +581,13 @@ def _shoulder_heading(
     if ok.sum() < 10:
         return None
     angle = np.where(ok, np.arctan((fwd_r - fwd_l) / np.where(ok, across, -1.0)), 0.0)
-    kernel = np.ones(2 * max(1, round(SHOULDER_HALF_WINDOW_S * capture.frame_rate)) + 1)
-    weight = np.convolve(ok.astype(np.float64), kernel, mode="same")
-    mean = np.convolve(angle, kernel, mode="same") / np.maximum(weight, 1e-12)
-    measured = np.flatnonzero(weight > 0)
-    out = np.interp(np.arange(n_frames), measured, mean[measured])
-    reach = np.ones(2 * round(SHOULDER_REACH_S * capture.frame_rate) + 1)
-    near = np.convolve(ok.astype(np.float64), reach, mode="same") > 0
+    half = max(1, round(SHOULDER_HALF_WINDOW_S * capture.frame_rate))
+    sums = _window_sum(np.column_stack((ok.astype(np.float64), angle)), half)
+    measured = np.flatnonzero(sums[:, 0] > 0)
+    mean = sums[measured, 1] / sums[measured, 0]
+    out = np.interp(np.arange(n_frames), measured, mean)
+    reach = round(SHOULDER_REACH_S * capture.frame_rate)
+    near = _window_sum(ok.astype(np.float64)[:, None], reach)[:, 0] > 0
     return np.where(near, out, 0.0)
 
 
