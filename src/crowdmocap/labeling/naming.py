@@ -555,7 +555,7 @@ def _shoulder_heading(
     lat: FloatArray,
     fwd: FloatArray,
     n_frames: int,
-    capture: Capture,
+    frame_rate: float,
 ) -> FloatArray | None:
     """Angle (rad) of a body's shoulder line on every frame, from its named L and R.
 
@@ -581,12 +581,12 @@ def _shoulder_heading(
     if ok.sum() < 10:
         return None
     angle = np.where(ok, np.arctan((fwd_r - fwd_l) / np.where(ok, across, -1.0)), 0.0)
-    half = max(1, round(SHOULDER_HALF_WINDOW_S * capture.frame_rate))
+    half = max(1, round(SHOULDER_HALF_WINDOW_S * frame_rate))
     sums = _window_sum(np.column_stack((ok.astype(np.float64), angle)), half)
     measured = np.flatnonzero(sums[:, 0] > 0)
     mean = sums[measured, 1] / sums[measured, 0]
     out = np.interp(np.arange(n_frames), measured, mean)
-    reach = round(SHOULDER_REACH_S * capture.frame_rate)
+    reach = round(SHOULDER_REACH_S * frame_rate)
     near = _window_sum(ok.astype(np.float64)[:, None], reach)[:, 0] > 0
     return np.where(near, out, 0.0)
 
@@ -764,7 +764,7 @@ def _name_participant(
     cost_out = np.full(n_local, np.inf)
     conflict = np.zeros(n_local, dtype=bool)
     misfit = np.zeros(n_local, dtype=bool)
-    role_row_prev = np.full(rows.size, -1, dtype=np.int64)
+    role_row = np.full(rows.size, -1, dtype=np.int64)  # the last round's roles
     for iteration in range(n_iterations):
         den = np.bincount(frame_row, wgt, minlength=n_frames)[:, None]
         num = np.bincount(frame_row, est * wgt, minlength=n_frames)[:, None]
@@ -790,7 +790,7 @@ def _name_participant(
         # where it walks, or neither): each fragment and role takes the best reading.
         readings = [(lat, fwd), _turned(lat, fwd, heading_row)]
         if iteration > 0:
-            body = _shoulder_heading(frame_row, role_row_prev, lat, fwd, n_frames, capture)
+            body = _shoulder_heading(frame_row, role_row, lat, fwd, n_frames, capture.frame_rate)
             if body is not None:
                 readings.append(_turned(lat, fwd, body[frame_row]))
         cost = np.full((n_local, n_roles), np.inf)
@@ -862,7 +862,6 @@ def _name_participant(
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]
         role_row = marker[local]
-        role_row_prev = role_row
         good = role_row >= 0
         # Template: median offsets of each role (enough samples only).
         sel = np.arange(0, rows.size, thin)
@@ -894,5 +893,5 @@ def _name_participant(
         est_f = np.where(good, fwd_raw - template[safe, 2], fwd_raw)
         wgt = good.astype(np.float64) + 1e-3
         head = role_row == 0
-        del lat, fwd, safe, role_row
+        del lat, fwd, safe
     return marker, cost_out, conflict, misfit

@@ -32,18 +32,18 @@ from crowdmocap.labeling.tracks import GroupTracks
 __all__ = ["join_parallel_groups"]
 
 
-def _overlap_frames(tracks: GroupTracks, a: int, b: int) -> tuple[IntArray, IntArray, IntArray]:
-    """Rows of groups ``a`` and ``b`` on their common frames (both seen), and the frames."""
+def _overlap_rows(tracks: GroupTracks, a: int, b: int) -> tuple[IntArray, IntArray]:
+    """Rows of groups ``a`` and ``b`` on their common frames where both are seen."""
     lo = max(int(tracks.start[a]), int(tracks.start[b]))
     hi = min(int(tracks.stop[a]), int(tracks.stop[b]))
     if hi <= lo:
         empty = np.zeros(0, dtype=np.int64)
-        return empty, empty, empty
+        return empty, empty
     frames = np.arange(lo, hi)
     ra = tracks.offset[a] + frames - tracks.start[a]
     rb = tracks.offset[b] + frames - tracks.start[b]
     both = (tracks.count[ra] > 0) & (tracks.count[rb] > 0)
-    return ra[both], rb[both], frames[both]
+    return ra[both], rb[both]
 
 
 def _lowest_marker(
@@ -69,7 +69,7 @@ def _pair_fits(
     min_frames: int,
 ) -> float:
     """Median distance along the lane of two groups that fit one body, else inf."""
-    ra, rb, _ = _overlap_frames(tracks, a, b)
+    ra, rb = _overlap_rows(tracks, a, b)
     if ra.size < min_frames:
         return np.inf
     if not np.median(np.abs(low[ra] - low[rb])) < options.parallel_max_height_difference_m:

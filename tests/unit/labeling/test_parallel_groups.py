@@ -80,16 +80,21 @@ def test_neighbours_with_shoulders_at_other_heights_stay_apart():
         assert bool(after[3] == after[0]) is joined, drop
 
 
-def test_two_bodies_showing_six_markers_are_never_one():
-    """Two walkers side by side (a wide lane), each turned 60 degrees and seen
-    through three markers, as close as the parts of one body: whatever the grouping
-    and the join make of them, no group shows more than four markers at once."""
+def test_parts_showing_more_markers_than_a_body_stay_apart():
+    """The turned body of the first test with a ghost moving 3 cm from its right
+    shoulder all along: the head and right-shoulder group holds four markers, and with
+    the left shoulder it would show five at once on every frame. It stays apart; a body
+    of five markers (``max_markers=5``) is joined."""
     n = 120
     s = 1.0 + 0.2 * np.arange(n) / RATE
-    first = _body(s, 60.0, d0=-0.15)[:, [0, 1, 2]]
-    second = _body(s, 60.0, d0=0.15)[:, [0, 1, 3]]
-    _, after, _ = _join(np.concatenate((first, second), axis=1))
-    assert np.bincount(after).max() <= 4
+    body = _body(s, 60.0)
+    ghost = body[:, [2]] + np.array([0.0, 0.03, 0.0])
+    dense = np.concatenate((body, ghost), axis=1)
+    before, after, _ = _join(dense)
+    assert np.bincount(before).max() == 4
+    assert after[1] != after[0]
+    _, five, _ = _join(dense, LabelingOptions(max_markers=5))
+    assert np.all(five == five[0])
 
 
 def test_a_doubled_point_for_two_frames_does_not_keep_the_parts_apart():
