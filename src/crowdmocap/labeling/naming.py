@@ -27,7 +27,7 @@ from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circu
 from crowdmocap.labeling.assignment import ParticipantTracks, track_heading
 from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.options import LabelingOptions
-from crowdmocap.labeling.role_swaps import swap_overlapping_chains
+from crowdmocap.labeling.role_swaps import free_roles, swap_overlapping_chains
 
 __all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
 
@@ -859,6 +859,19 @@ def _name_participant(
                 starts,
                 stops,
             )
+            if n_roles == 4 and conflict.any():
+                # A fragment left without a role takes R or N when the fragments
+                # holding it can take the other.
+                marker = free_roles(
+                    marker,
+                    conflict,
+                    cost,
+                    (fit < limit[:, None]) | keep_anyway[:, None],
+                    w_inf + UNINFORMED_WEIGHT * (w - w_inf),
+                    starts,
+                    stops,
+                )
+                conflict &= marker < 0
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]
         role_row = marker[local]

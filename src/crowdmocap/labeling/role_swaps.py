@@ -13,6 +13,15 @@ seen at the same time as one of them (a few frames of the other shoulder marker 
 a chain of its own) exchange too, so that every role stays held by one fragment at
 a time; an exchange that would reach more than ``max_chains`` chains is not made
 (it would no longer be a local repair).
+
+The greedy order also leaves fragments without a role that a move of one of its
+neighbours would have freed: ``N`` named ``R`` for a few seconds, the true ``R``
+appears before it ends and the next ``N`` before the true ``R`` ends, so neither role
+is free for it (measured on an independent 16-person circle: 156 samples of one
+walker's ``R`` left unassigned this way). :func:`free_roles` moves the fragments
+holding one of two exchangeable roles (``R`` and ``N``, which look alike and which
+the estimate does not mind swapped) to the other when that frees a role for a
+fragment left without one.
 """
 
 from __future__ import annotations
@@ -21,7 +30,7 @@ import numpy as np
 
 from crowdmocap.labeling._tables import FloatArray, IntArray
 
-__all__ = ["swap_overlapping_chains"]
+__all__ = ["free_roles", "swap_overlapping_chains"]
 
 
 def swap_overlapping_chains(
@@ -140,4 +149,94 @@ def swap_overlapping_chains(
             swapped = True
         if not swapped:
             break
+    return marker
+
+
+def free_roles(
+    marker: IntArray,
+    left_out: np.ndarray,
+    cost: FloatArray,
+    usable: np.ndarray,
+    weight: FloatArray,
+    start: IntArray,
+    stop: IntArray,
+    *,
+    roles: tuple[int, int] = (2, 3),
+    max_moves: int = 12,
+) -> IntArray:
+    """Roles after giving fragments left without one a role their neighbours free.
+
+    Parameters
+    ----------
+    marker
+        ``(k,)`` role of each fragment (-1 none); no two fragments seen at the same
+        time hold one role.
+    left_out
+        ``(k,)`` fragments that fit a role but found none free.
+    cost
+        ``(k, n_roles)`` cost of each role per unit of weight.
+    usable
+        ``(k, n_roles)`` roles each fragment fits well enough to hold.
+    weight
+        ``(k,)`` weight of each fragment's evidence (the order: heaviest first).
+    start, stop
+        ``(k,)`` first frame and one past the last of each fragment.
+    roles
+        The two exchangeable roles.
+    max_moves
+        Most fragments that may change role to free one.
+
+    Returns
+    -------
+    ``(k,)`` the roles. A fragment left out takes one of ``roles`` when the fragments
+    holding it on its frames can take the other: they exchange the two roles, and so
+    does every fragment that then clashes with one of them, as long as the exchange
+    reaches at most ``max_moves`` fragments, each able to hold its new role, and
+    leaves the role free on the fragment's frames. Of the two roles, the one whose
+    exchange costs less is taken.
+    """
+    marker = marker.copy()
+
+    def overlapping(g: int, role: int) -> IntArray:
+        return np.flatnonzero((marker == role) & (start < stop[g]) & (stop > start[g]))
+
+    def exchange(f: int, r: int) -> list[int] | None:
+        """Fragments that exchange ``roles`` for ``f`` to take ``r`` (None: impossible)."""
+        moved: set[int] = set()
+        todo = overlapping(f, r).tolist()
+        while todo:
+            g = todo.pop()
+            if g in moved:
+                continue
+            new = roles[1] if marker[g] == roles[0] else roles[0]
+            if len(moved) == max_moves or not usable[g, new]:
+                return None
+            moved.add(g)
+            todo.extend(o for o in overlapping(g, new).tolist() if o not in moved)
+        # f must not clash with a fragment that takes r in the exchange.
+        for g in moved:
+            if marker[g] != r and start[g] < stop[f] and stop[g] > start[f]:
+                return None
+        return sorted(moved)
+
+    for f in np.flatnonzero(left_out)[np.argsort(-weight[left_out], kind="stable")].tolist():
+        best: tuple[float, int, list[int]] | None = None
+        for r in roles:
+            if not usable[f, r]:
+                continue
+            moved = exchange(f, r)
+            if moved is None:
+                continue
+            g = np.array(moved, dtype=np.int64)
+            new = np.where(marker[g] == roles[0], roles[1], roles[0])
+            added = weight[f] * cost[f, r] + float(
+                np.sum(weight[g] * (cost[g, new] - cost[g, marker[g]]))
+            )
+            if np.isfinite(added) and (best is None or added < best[0]):
+                best = (added, r, moved)
+        if best is not None:
+            _, r, moved = best
+            g = np.array(moved, dtype=np.int64)
+            marker[g] = np.where(marker[g] == roles[0], roles[1], roles[0])
+            marker[f] = r
     return marker
