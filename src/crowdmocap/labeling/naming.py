@@ -37,21 +37,42 @@ INITIAL_TEMPLATE = np.array([[0.0, 0.2], [0.19, 0.0], [-0.2, 0.0], [-0.1, 0.02]]
 
 
 def find_jumps(capture: Capture, options: LabelingOptions) -> IntArray:
-    """Sample rows where a fragment's position jumps by more than ``jump_distance_m``.
+    """Sample rows where a fragment's samples pass from one marker to another.
 
-    At 120 Hz a walker's marker moves about 1 cm per frame; a larger step means the
-    point passed from one marker to another.
+    At 120 Hz a walker's marker moves about 1 cm per frame, and that step changes by
+    a fraction of a millimetre from one frame to the next. A step larger than
+    ``jump_distance_m``, or one that differs by more than ``jump_change_m`` from both
+    the step before and the step after (a jump to a marker close by, e.g. from ``N``
+    to ``R``), means the point passed to another marker: the row after the step
+    starts a new fragment. The limits scale with the frame period below 120 Hz.
     """
     samples = capture.samples
-    if samples.shape[0] < 2:
+    n = samples.shape[0]
+    if n < 2:
         return np.zeros(0, dtype=np.int64)
-    # Squared step, one coordinate at a time (no (n_samples, 3) temporaries).
-    step2 = np.zeros(samples.shape[0] - 1)
+    scale = max(1.0, 120.0 / capture.frame_rate)
+    # Squared step and squared change of step, one coordinate at a time (no
+    # (n_samples, 3) temporaries); the change i is between steps i and i + 1.
+    step2 = np.zeros(n - 1)
+    change2 = np.zeros(max(n - 2, 0))
     for c in range(samples.shape[1]):
         delta = np.diff(samples[:, c])
         step2 += delta * delta
-    limit = options.jump_distance_m * max(1.0, 120.0 / capture.frame_rate)
-    cut = np.flatnonzero(step2 > limit * limit) + 1
+        change = np.diff(delta)
+        change2 += change * change
+        del delta, change
+    limit = options.jump_distance_m * scale
+    jump = step2 > limit * limit
+    del step2
+    if n >= 4:
+        # Step i differs from step i - 1 (change i - 1) and from step i + 1 (change i),
+        # samples i - 1 .. i + 2 of one fragment.
+        limit = options.jump_change_m * scale**2
+        odd = (change2[:-1] > limit * limit) & (change2[1:] > limit * limit)
+        frag = capture.sample_fragment()
+        odd &= frag[:-3] == frag[3:]
+        jump[1:-1] |= odd
+    cut = np.flatnonzero(jump) + 1
     starts = capture.fragment_offset[:-1]
     return cut[~np.isin(cut, starts)].astype(np.int64)
 
@@ -866,7 +887,7 @@ def _name_participant(
                     marker,
                     conflict,
                     cost,
-                    (fit < limit[:, None]) | keep_anyway[:, None],
+                    (fit[:, 2:].min(axis=1) < limit) | keep_anyway,
                     w_inf + UNINFORMED_WEIGHT * (w - w_inf),
                     starts,
                     stops,

@@ -97,6 +97,13 @@ class LabelingOptions:
     jump_distance_m
         A fragment whose position changes by more than this between two frames is
         split there (its point jumped to another marker).
+    jump_change_m
+        A fragment whose step between two frames differs by more than this from both
+        the step before and the step after is split there too: its point jumped to
+        a marker close by (the two right-shoulder markers are 5 cm apart, under
+        ``jump_distance_m``), which the steps of a walker (smooth at 120 Hz) never do.
+        Below 4 cm, the whole-body steps of 3-3.5 cm of the project's simulated
+        walkers (driven by real trajectories) split all four markers at once.
     name_long_fragment_s, name_long_misfit_factor
         Fragments lasting at least ``name_long_fragment_s`` are rarely ghosts: their
         misfit limit is ``name_max_misfit_m`` times this factor.
@@ -200,6 +207,7 @@ class LabelingOptions:
     lane_half_width_m: float = 0.6
     body_height_range_m: tuple[float, float] = (0.9, 2.3)
     jump_distance_m: float = 0.06
+    jump_change_m: float = 0.04
     review_margin_m: float = 0.05
     name_max_misfit_m: float = 0.1
     name_long_fragment_s: float = 0.5
@@ -262,6 +270,7 @@ class LabelingOptions:
             "parallel_min_overlap_s",
             "parallel_max_height_difference_m",
             "jump_distance_m",
+            "jump_change_m",
             "name_continuity_gap_s",
             "name_continuity_distance_m",
             "name_reappear_gap_s",

@@ -176,7 +176,8 @@ def free_roles(
     cost
         ``(k, n_roles)`` cost of each role per unit of weight.
     usable
-        ``(k, n_roles)`` roles each fragment fits well enough to hold.
+        ``(k,)`` fragments that fit one of ``roles`` well enough to hold either (the
+        two look alike: which is which is the uncertain part).
     weight
         ``(k,)`` weight of each fragment's evidence (the order: heaviest first).
     start, stop
@@ -191,7 +192,7 @@ def free_roles(
     ``(k,)`` the roles. A fragment left out takes one of ``roles`` when the fragments
     holding it on its frames can take the other: they exchange the two roles, and so
     does every fragment that then clashes with one of them, as long as the exchange
-    reaches at most ``max_moves`` fragments, each able to hold its new role, and
+    reaches at most ``max_moves`` fragments, all ``usable``, and
     leaves the role free on the fragment's frames. Of the two roles, the one whose
     exchange costs less is taken.
     """
@@ -209,7 +210,7 @@ def free_roles(
             if g in moved:
                 continue
             new = roles[1] if marker[g] == roles[0] else roles[0]
-            if len(moved) == max_moves or not usable[g, new]:
+            if len(moved) == max_moves or not usable[g]:
                 return None
             moved.add(g)
             todo.extend(o for o in overlapping(g, new).tolist() if o not in moved)
@@ -222,7 +223,7 @@ def free_roles(
     for f in np.flatnonzero(left_out)[np.argsort(-weight[left_out], kind="stable")].tolist():
         best: tuple[float, int, list[int]] | None = None
         for r in roles:
-            if not usable[f, r]:
+            if not usable[f]:
                 continue
             moved = exchange(f, r)
             if moved is None:

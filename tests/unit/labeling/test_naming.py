@@ -70,6 +70,22 @@ def test_no_jump_in_a_smooth_fragment():
     assert split is cap
 
 
+def test_a_jump_to_a_marker_close_by_splits_the_fragment(rng):
+    """A point passes from N to R, 5.6 cm away (an independent 16-person circle):
+    under the 6 cm step limit, but the step differs from the steps before and after
+    by as much. Measurement noise of 1 mm on a walker at 0.6 m/s splits nothing,
+    nor does a 3.5 cm jump of another point (the limit is 4 cm)."""
+    n = 200
+    pos = np.zeros((n, 2, 3))
+    pos[:, :, 0] = np.arange(n)[:, None] * 0.005
+    pos += rng.normal(0.0, 0.001, pos.shape)
+    pos[120:, 0, 1] += 0.056
+    pos[80:, 1, 1] += 0.035
+    cap = Capture.from_dense(pos, ["*0", "*1"], 120.0, units="m")
+    assert find_jumps(cap, LabelingOptions()).tolist() == [120]
+    assert find_jumps(cap, LabelingOptions(jump_change_m=0.06)).size == 0
+
+
 def test_torsos_turned_from_the_lane_and_from_their_walk(monkeypatch):
     """Six walkers follow the lane but turn their torsos up to 40 degrees either way
     (a 4 s sway, each its own phase; 30 % loss): neither the lane nor the walking

@@ -70,8 +70,7 @@ def _free(marker, left_out, cost, start, stop, usable=None, **kw):
     k = len(marker)
     cost = np.array(cost, dtype=float)
     if usable is None:
-        usable = np.zeros((k, 4), dtype=bool)
-        usable[:, [R, N]] = True
+        usable = np.ones(k, dtype=bool)
     return free_roles(
         np.array(marker),
         np.array(left_out),
@@ -119,15 +118,15 @@ def test_a_fragment_left_out_takes_the_role_its_neighbours_exchange():
 
 def test_no_role_is_freed_when_the_exchange_reaches_too_far_or_misfits():
     """Limited to one move, fragment 0 takes N from fragment 6 (one move) instead.
-    With fragments 1 and 6 unable to hold N and R, nothing frees a role for 0."""
+    With fragments 1 and 6 fitting neither R nor N well, nothing
+    frees a role for 0."""
     s = _RIGHT_SHOULDER
     left_out = [m < 0 for m in s["marker"]]
     out = _free(s["marker"], left_out, s["cost"], s["start"], s["stop"], max_moves=1)
     assert (out[0], out[6]) == (N, R)
     assert _no_role_held_twice(out, s["start"], s["stop"])
-    usable = np.zeros((7, 4), dtype=bool)
-    usable[:, [R, N]] = True
-    usable[1, N] = usable[6, R] = False
+    usable = np.ones(7, dtype=bool)
+    usable[[1, 6]] = False
     out = _free(s["marker"], left_out, s["cost"], s["start"], s["stop"], usable=usable)
     assert (out[0], out[1], out[6]) == (-1, R, N)
     assert _no_role_held_twice(out, s["start"], s["stop"])
