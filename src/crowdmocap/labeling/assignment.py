@@ -366,9 +366,14 @@ def assign_fragments(
                 ),
                 table.d[offset[1:] - 1] - table.d[offset[:-1]],
             )
-            still = stays & (
-                own < np.maximum(options.assign_still_m, options.assign_still_ratio * moved)
+            # Over a short travel of the centre, a marker of a creeping body and a
+            # still point are told apart by the point's own stillness alone.
+            still_limit = np.where(
+                moved >= options.assign_still_min_travel_m,
+                np.maximum(options.assign_still_m, options.assign_still_ratio * moved),
+                options.assign_still_static_m,
             )
+            still = stays & (own < still_limit)
             if group is not None:
                 check = np.flatnonzero(still & (owner >= 0))
                 rigid = rigid_with_companions(

@@ -172,6 +172,13 @@ class LabelingOptions:
         than ``assign_rigid_range_m`` while one travels ``assign_rigid_min_travel_m``
         or more (a shoulder the body turns about barely moves while the centre moves
         on, but keeps its distance to the other markers).
+    assign_still_min_travel_m, assign_still_static_m
+        While the centre covers less than ``assign_still_min_travel_m``, the fragment
+        is still only when it moves less than ``assign_still_static_m``: a body
+        creeping in a jam moves its markers by a centimetre or two while its measured
+        centre (from markers coming and going) moves a few, which the limits above
+        took for a point standing still (on an independent dense oval, about 1,200
+        samples of true markers were dropped so).
     assign_rigid_range_m, assign_rigid_min_travel_m
         See above.
     """
@@ -228,6 +235,8 @@ class LabelingOptions:
     assign_max_drift_ratio: float = 0.7
     assign_min_relative_drift_m: float = 0.04
     assign_still_m: float = 0.03
+    assign_still_min_travel_m: float = 0.1
+    assign_still_static_m: float = 0.015
     parallel_max_median_ds_m: float = 0.3
     parallel_max_distance_m: float = 0.45
     parallel_min_overlap_s: float = 0.2
@@ -263,6 +272,8 @@ class LabelingOptions:
             "static_group_min_duration_s",
             "assign_still_m",
             "assign_still_ratio",
+            "assign_still_min_travel_m",
+            "assign_still_static_m",
             "assign_rigid_range_m",
             "assign_rigid_min_travel_m",
             "parallel_max_median_ds_m",

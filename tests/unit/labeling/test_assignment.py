@@ -145,6 +145,29 @@ def test_owner_keeps_a_turning_shoulder_but_not_a_ghost_it_passes():
     assert free.participant.tolist() == [0, -1]
 
 
+def test_owner_keeps_a_creeping_bodys_marker_but_not_a_still_point():
+    """A walker creeps at 0.1 m/s in a jam: over 0.5 s its measured centre moves
+    0.05 m while one of its markers moves 0.02 m (its offset changes by 0.07 m, as the
+    markers seen come and go). Under 0.1 m of the centre's travel, only a point that
+    moves less than 1.5 cm is still: the walker keeps its marker (the former limit,
+    3 cm, took it for a point standing still). A static ghost the walker passes,
+    grouped with it, is still refused."""
+    cap, ptracks = _drifting_marker(0.5, 0.07, 0.1)
+    table = SampleTable.build(cap, LANE)
+    owner = np.array([0])
+    assert assign_fragments(cap, table, ptracks, LabelingOptions()).participant[0] == -1
+    assert (
+        assign_fragments(cap, table, ptracks, LabelingOptions(), owner=owner).participant[0] == 0
+    )
+    former = LabelingOptions(assign_still_min_travel_m=1e-6)
+    assert assign_fragments(cap, table, ptracks, former, owner=owner).participant[0] == -1
+
+    cap, ptracks = _one_walker(0.1, n_frames=60)
+    table = SampleTable.build(cap, LANE)
+    owned = assign_fragments(cap, table, ptracks, LabelingOptions(), owner=np.array([0, 0]))
+    assert owned.participant.tolist() == [0, -1]
+
+
 def test_a_shoulder_the_body_turns_about_stays_its_participants():
     """A walker turns 60 degrees in 0.5 s about its left shoulder: the shoulder stands
     still while the centre (between the shoulders) moves 0.17 m along the lane, as a
