@@ -375,8 +375,18 @@ def group_fragments(
     """
     if pairs is None:
         pairs = find_fragment_pairs(capture, table, eligible=eligible, options=options)
+    # Mean heights: two markers of one body are at one level (shoulders) or far apart
+    # (head and shoulder), never in between (see ``group_height_gap_m``).
+    n_frag = capture.n_fragments
+    count = np.maximum(np.bincount(table.fragment, minlength=n_frag), 1)
+    height = np.bincount(table.fragment, table.z, minlength=n_frag) / count
+    dz = np.abs(height[pairs.first] - height[pairs.second])
+    gap_low, gap_high = options.group_height_gap_m
+    levels = (dz <= gap_low) | (dz >= gap_high)
+    del count, height, dz
     ok = (
-        eligible[pairs.first]
+        levels
+        & eligible[pairs.first]
         & eligible[pairs.second]
         & (pairs.n_close == pairs.n_overlap)
         & (pairs.n_overlap > 0)
@@ -388,13 +398,13 @@ def group_fragments(
     cost = pairs.mean_ds[idx] + pairs.std_distance[idx] + 0.03 / np.sqrt(pairs.n_overlap[idx])
     idx = idx[np.argsort(cost, kind="stable")]
     cost = np.sort(cost, kind="stable")
-    n_frag = capture.n_fragments
     stride = _stride(capture.frame_rate, options.group_sample_rate_hz)
     # Complete linkage checks every other pair of members against a looser rule: seen
     # close on every common frame and rigid (a marker of the body), the mean distance
     # along the lane free (it grows where a walker turns, e.g. at the ends of an oval).
     compatible = (
-        eligible[pairs.first]
+        levels
+        & eligible[pairs.first]
         & eligible[pairs.second]
         & (pairs.n_close == pairs.n_overlap)
         & (pairs.n_overlap > 0)

@@ -34,6 +34,13 @@ class LabelingOptions:
     group_rigid_std_m
         Grouping: largest standard deviation of the 3-D distance between two markers
         of one participant while both are seen (rigid body).
+    group_height_gap_m
+        Grouping: ``(low, high)`` heights apart that no two markers of one body are.
+        The shoulder markers sit within a few centimetres of one another and the head
+        some 0.2 m above them: on the merges of three trials (two generators, 30,000
+        pairs of one body) none was between 0.04 and 0.15 m apart, while two walkers
+        side by side whose shoulders differ by 6 cm were grouped through such pairs.
+        Two fragments this far apart in mean height never share a group.
     group_sample_rate_hz
         Grouping compares fragments on frames sub-sampled to about this rate.
     group_evict_max_s, group_evict_max_share
@@ -190,6 +197,7 @@ class LabelingOptions:
     link_max_gap_s: float = 2.0
     group_max_span_m: float = 0.6
     group_rigid_std_m: float = 0.05
+    group_height_gap_m: tuple[float, float] = (0.05, 0.12)
     group_sample_rate_hz: float = 40.0
     group_evict_max_s: float = 1.0
     group_evict_max_share: float = 0.25
@@ -297,6 +305,12 @@ class LabelingOptions:
             raise ConfigError(
                 f"Expected body_height_range_m = (low, high) with low < high, "
                 f"but got {self.body_height_range_m!r}."
+            )
+        low, high = self.group_height_gap_m
+        if not 0 <= low <= high:
+            raise ConfigError(
+                f"Expected group_height_gap_m = (low, high) with 0 <= low <= high "
+                f"(low = high turns the rule off), but got {self.group_height_gap_m!r}."
             )
         if not 0 <= self.parallel_max_crowded_share < 1:
             raise ConfigError(

@@ -63,8 +63,8 @@ def test_far_fragments_are_never_compared(rng):
 
 
 def test_group_never_holds_more_than_four_markers():
-    """Five markers riding together: a group holds at most four at once."""
-    tracks = [(0, _walker(1.0 + 0.02 * k, 360, z=1.3 + 0.05 * k)) for k in range(5)]
+    """Five markers riding together (at one level): a group holds at most four at once."""
+    tracks = [(0, _walker(1.0 + 0.02 * k, 360, z=1.4 + 0.01 * k)) for k in range(5)]
     cap = _capture(tracks, 360)
     table = SampleTable.build(cap, LANE)
     result = group_fragments(cap, table, eligible=np.ones(5, bool), options=LabelingOptions())
@@ -86,8 +86,8 @@ def test_reflection_beside_a_standing_walker_does_not_chain_its_markers():
     """
     n = 600
     reflection = _static_marker(3.0, n)
-    standing = _static_marker(3.05, 200, z=1.5)
-    leaving = np.concatenate((_static_marker(3.08, 200, z=1.3), _walker(3.08, 400)))
+    standing = _static_marker(3.05, 200, z=1.42)
+    leaving = np.concatenate((_static_marker(3.08, 200, z=1.38), _walker(3.08, 400, z=1.38)))
     cap = _capture([(0, reflection), (0, standing), (0, leaving)], n)
     table = SampleTable.build(cap, LANE)
     result = group_fragments(cap, table, eligible=np.ones(3, bool), options=LabelingOptions())
@@ -111,3 +111,33 @@ def test_forbidden_pair_is_kept_apart():
         forbidden=frozenset({(0, 1)}),
     )
     assert kept.group[0] != kept.group[1]
+
+
+def test_two_walkers_side_by_side_are_told_apart_by_their_heights():
+    """Two walkers abreast, 0.33 m apart across the lane (as on an independent real
+    oval where one passed the other), their shoulders 6 cm apart in height, seen as
+    pieces of 0.4-0.5 s. The right shoulder of one and the left of the other are
+    0.14 m apart at one place along the lane: they pass the paper's rule and the
+    rigid check, and pieces of the two never show more than four markers at once.
+    Markers of one body are at one level or a head's height apart, 6 cm is neither:
+    with the height rule no group holds both walkers; without it, one does."""
+    n = 360
+    pieces = [(0, 60), (90, 150), (170, 240), (260, 320)]
+    tracks, walker = [], []
+    for w, (lateral, level) in enumerate(((0.17, 1.48), (-0.16, 1.54))):
+        for k, dl in enumerate((0.095, -0.1)):
+            pos = _walker(1.0, n, lateral=lateral + dl, z=level, speed=0.5)
+            for a, b in pieces[k::2] if w == 0 else pieces[1 - k :: 2]:
+                tracks.append((a, pos[a:b]))
+                walker.append(w)
+    cap = _capture(tracks, n)
+    walker_of = np.array(walker)
+    table = SampleTable.build(cap, LANE)
+    eligible = np.ones(cap.n_fragments, bool)
+
+    def mixed(options: LabelingOptions) -> int:
+        group = group_fragments(cap, table, eligible=eligible, options=options).group
+        return sum(np.unique(walker_of[group == g]).size > 1 for g in np.unique(group))
+
+    assert mixed(LabelingOptions()) == 0
+    assert mixed(LabelingOptions(group_height_gap_m=(0.0, 0.0))) >= 1

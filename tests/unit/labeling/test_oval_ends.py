@@ -42,7 +42,7 @@ def test_groups_of_one_walker_merge_when_a_secondary_pair_is_far_along_the_lane(
     for k, (offset, (a, b)) in enumerate(zip((0.0, 0.06, 0.2, 0.09), spans, strict=True)):
         xy = LANE.from_lane(s[a:b] + offset, np.zeros(b - a))
         dense[a:b, k, :2] = xy
-        dense[a:b, k, 2] = 1.4 + 0.02 * k
+        dense[a:b, k, 2] = 1.4 + 0.01 * k  # one level (no body has markers 5-12 cm apart)
     cap = Capture.from_dense(dense, [f"*{k}" for k in range(4)], 120.0, units="m")
     table = SampleTable.build(cap, LANE)
     grouping = group_fragments(cap, table, eligible=np.ones(4, bool), options=LabelingOptions())
