@@ -69,8 +69,9 @@ def find_jumps(capture: Capture, options: LabelingOptions) -> IntArray:
         # samples i - 1 .. i + 2 of one fragment.
         limit = options.jump_change_m * scale**2
         odd = (change2[:-1] > limit * limit) & (change2[1:] > limit * limit)
-        frag = capture.sample_fragment()
-        odd &= frag[:-3] == frag[3:]
+        first = np.zeros(n + 1, dtype=bool)  # rows that start a fragment
+        first[capture.fragment_offset[:-1]] = True
+        odd &= ~(first[1:-3] | first[2:-2] | first[3:-1])
         jump[1:-1] |= odd
     cut = np.flatnonzero(jump) + 1
     starts = capture.fragment_offset[:-1]

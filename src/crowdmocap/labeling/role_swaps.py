@@ -192,9 +192,9 @@ def free_roles(
     ``(k,)`` the roles. A fragment left out takes one of ``roles`` when the fragments
     holding it on its frames can take the other: they exchange the two roles, and so
     does every fragment that then clashes with one of them, as long as the exchange
-    reaches at most ``max_moves`` fragments, all ``usable``, and
-    leaves the role free on the fragment's frames. Of the two roles, the one whose
-    exchange costs less is taken.
+    reaches at most ``max_moves`` fragments, all ``usable``, and leaves the role free
+    on the fragment's frames. Of the two roles, the one whose exchange costs less is
+    taken.
     """
     marker = marker.copy()
 
@@ -221,10 +221,10 @@ def free_roles(
         return sorted(moved)
 
     for f in np.flatnonzero(left_out)[np.argsort(-weight[left_out], kind="stable")].tolist():
+        if not usable[f]:
+            continue
         best: tuple[float, int, list[int]] | None = None
         for r in roles:
-            if not usable[f]:
-                continue
             moved = exchange(f, r)
             if moved is None:
                 continue

@@ -118,8 +118,7 @@ def test_a_fragment_left_out_takes_the_role_its_neighbours_exchange():
 
 def test_no_role_is_freed_when_the_exchange_reaches_too_far_or_misfits():
     """Limited to one move, fragment 0 takes N from fragment 6 (one move) instead.
-    With fragments 1 and 6 fitting neither R nor N well, nothing
-    frees a role for 0."""
+    With fragments 1 and 6 fitting neither R nor N well, nothing frees a role for 0."""
     s = _RIGHT_SHOULDER
     left_out = [m < 0 for m in s["marker"]]
     out = _free(s["marker"], left_out, s["cost"], s["start"], s["stop"], max_moves=1)
