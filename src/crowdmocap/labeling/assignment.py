@@ -429,27 +429,33 @@ def absorb_leftovers(
     *,
     max_cost_m: float = 0.4,
     max_overlap: float = 0.1,
-) -> tuple[list[IntArray], list[tuple[int, int, float, float]]]:
+) -> tuple[list[IntArray], list[tuple[int, int, float, float, IntArray]]]:
     """Give chains left over (more chains than participants) to a participant.
 
     A leftover chain goes to the participant who is not seen while it is and whose
-    centre, bridged or extrapolated along the crowd's flow, it follows best.
+    centre, bridged or extrapolated along the crowd's flow, it follows best. A chain
+    that no participant takes whole is tried group by group: a walker's first seconds
+    linked to a ghost that lingers after the walker's own chain begins overlap that
+    chain, while the walker's groups alone do not (an independent real oval: 1,880
+    samples of one walker lost so).
 
     Returns
     -------
     members, merges
-        Updated track lists, and ``(leftover index, participant, cost, runner_up)`` of
-        each chain absorbed.
+        Updated track lists, and ``(leftover index, participant, cost, runner_up,
+        groups)`` of each chain or group absorbed.
     """
     members = list(members)
     ptracks = build_participant_tracks(tracks, members, flow, frame_rate, n_frames)
     period = tracks.period
-    merges: list[tuple[int, int, float, float]] = []
+    merges: list[tuple[int, int, float, float, IntArray]] = []
     # A participant's centre is rebuilt only when a later chain could go to them: one
     # seen while that chain is (``measured``, kept up to date exactly) cannot, so the
     # rebuild waits (the result is the same as rebuilding after every merge).
     stale: set[int] = set()
-    for k, groups in enumerate(leftovers):
+    queue = list(enumerate(leftovers))
+    while queue:
+        k, groups = queue.pop(0)
         frames_list = []
         s_list = []
         for g in groups.tolist():
@@ -478,10 +484,12 @@ def absorb_leftovers(
         best = int(order[0])
         runner = float(cost[order[1]]) if cost.size > 1 else np.inf
         if not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
+            if groups.size > 1:  # its groups, one by one
+                queue.extend((k, groups[i : i + 1]) for i in range(groups.size))
             continue
         members[best] = np.concatenate((members[best], groups))
         for g in groups.tolist():
             ptracks.measured[int(tracks.start[g]) : int(tracks.stop[g]), best] = True
         stale.add(best)
-        merges.append((k, best, float(cost[best]), runner))
+        merges.append((k, best, float(cost[best]), runner, groups))
     return members, merges

@@ -389,8 +389,8 @@ def label_capture(
                     "ambiguous link across a gap: the runner-up link is almost as good",
                 )
             )
-    for k, p_abs, cost, runner in absorbed:
-        longest = _longest(np.concatenate([frag_of_group[g] for g in leftovers[k]]), lengths)
+    for _, p_abs, cost, runner, groups_abs in absorbed:
+        longest = _longest(np.concatenate([frag_of_group[g] for g in groups_abs]), lengths)
         decisions.append(
             Decision(
                 "link",

@@ -10,8 +10,13 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling._tables import SampleTable
-from crowdmocap.labeling.assignment import ParticipantTracks, assign_fragments
+from crowdmocap.labeling.assignment import (
+    ParticipantTracks,
+    absorb_leftovers,
+    assign_fragments,
+)
 from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.tracks import build_flow_field, build_group_tracks
 
 LANE = CircleLane(2.0)
 
@@ -205,3 +210,26 @@ def test_a_shoulder_the_body_turns_about_stays_its_participants():
     owner = group = np.array([0, 0])
     passed = assign_fragments(cap, table, ptracks, options, owner=owner, group=group)
     assert passed.participant.tolist() == [0, -1]
+
+
+def test_a_leftover_chain_no_one_takes_whole_is_given_group_by_group():
+    """A walker's chain starts at frame 300 (group 0). Its first 2 s (group 1) were
+    linked to a ghost that stays put at another place while the walker's chain is seen
+    (group 2): whole, the leftover chain overlaps the walker for half its frames and no
+    participant may take it. Group by group, the walker takes its first 2 s and the
+    ghost stays nobody's."""
+    n = 600
+    s = 1.0 + 0.5 * np.arange(n) / 120
+    dense = np.full((n, 3, 3), np.nan)
+    dense[300:, 0, :2] = LANE.from_lane(s[300:], np.zeros(300))
+    dense[:250, 1, :2] = LANE.from_lane(s[:250], np.zeros(250))
+    dense[300:, 2, :2] = LANE.from_lane(np.full(300, 6.0), np.zeros(300))
+    dense[..., 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    tracks = build_group_tracks(cap, table, np.arange(3), 3)
+    flow = build_flow_field(table, np.arange(table.frame.size), 120.0, n)
+    members = [np.array([0])]
+    whole, merges = absorb_leftovers(tracks, members, [np.array([1, 2])], flow, 120.0, n)
+    assert sorted(whole[0].tolist()) == [0, 1]
+    assert [(k, p, g.tolist()) for k, p, _, _, g in merges] == [(0, 0, [1])]

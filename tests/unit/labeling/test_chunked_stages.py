@@ -97,7 +97,7 @@ def test_absorb_leftovers_equals_rebuilding_after_every_merge(scene):
         ref_members[best] = np.concatenate((ref_members[best], groups))
         ptracks = build_participant_tracks(tracks, ref_members, flow, rate, capture.n_frames)
         expected.append((k, best))
-    assert [(k, p) for k, p, _, _ in got] == expected
+    assert [(k, p) for k, p, *_ in got] == expected
     assert len(expected) >= 1
     for a, b in zip(got_members, ref_members, strict=True):
         assert np.array_equal(a, b)
