@@ -8,6 +8,7 @@ it follows, or to no one: what moves with no participant is a ghost.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -453,9 +454,9 @@ def absorb_leftovers(
     # seen while that chain is (``measured``, kept up to date exactly) cannot, so the
     # rebuild waits (the result is the same as rebuilding after every merge).
     stale: set[int] = set()
-    queue = list(enumerate(leftovers))
+    queue = deque(enumerate(leftovers))
     while queue:
-        k, groups = queue.pop(0)
+        k, groups = queue.popleft()
         frames_list = []
         s_list = []
         for g in groups.tolist():
