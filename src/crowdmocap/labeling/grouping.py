@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.data import Capture
-from crowdmocap.labeling._tables import IntArray, SampleTable, walking_heading
+from crowdmocap.labeling._tables import IntArray, SampleTable, fragment_mean, walking_heading
 from crowdmocap.labeling.options import LabelingOptions
 
 __all__ = ["FragmentPairs", "Grouping", "find_fragment_pairs", "group_fragments"]
@@ -378,12 +378,11 @@ def group_fragments(
     # Mean heights: two markers of one body are at one level (shoulders) or far apart
     # (head and shoulder), never in between (see ``group_height_gap_m``).
     n_frag = capture.n_fragments
-    count = np.maximum(np.bincount(table.fragment, minlength=n_frag), 1)
-    height = np.bincount(table.fragment, table.z, minlength=n_frag) / count
+    height = fragment_mean(table.z, capture.fragment_offset)
     dz = np.abs(height[pairs.first] - height[pairs.second])
     gap_low, gap_high = options.group_height_gap_m
     levels = (dz <= gap_low) | (dz >= gap_high)
-    del count, height, dz
+    del height, dz
     ok = (
         levels
         & eligible[pairs.first]
