@@ -328,6 +328,7 @@ def summarize(result: Reconstruction) -> dict[str, Any]:
         "participants": participants,
         "decisions": [d.to_dict() for d in lab.decisions],
         "labeling": {k: v for k, v in lab.info.items() if k != "participant_count"},
+        "estimation": {k: v for k, v in result.estimation.items() if k != "participants"},
         "warnings": list(result.warnings),
         "config": result.config.to_dict(),
     }

@@ -94,3 +94,14 @@ def test_same_input_gives_byte_identical_outputs(trial: Path, reconstructed: Pat
     assert proc.returncode == 0, proc.stderr
     for name in sorted(CONTRACT_FILES):
         assert (again / name).read_bytes() == (reconstructed / name).read_bytes(), name
+
+
+def test_summary_reports_the_labeling_and_the_estimation(reconstructed: Path) -> None:
+    summary = json.loads((reconstructed / "summary.json").read_text())
+    assert {"trial", "participants", "decisions", "labeling", "estimation"} <= set(summary)
+    estimation = summary["estimation"]
+    assert estimation["method"] == "default"
+    assert set(estimation["marker_check"]) >= {"relabeled_samples", "dropped_samples"}
+    assert isinstance(estimation["twisted_frames"], int)
+    assert estimation["twisted_frames"] >= 0
+    assert "participants" not in estimation  # those are in summary["participants"]

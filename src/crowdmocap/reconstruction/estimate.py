@@ -73,6 +73,7 @@ from crowdmocap.reconstruction.orientation import (
 from crowdmocap.reconstruction.outliers import MarkerCheck, check_runs, check_track
 from crowdmocap.reconstruction.paper_fit import fit_paper
 from crowdmocap.reconstruction.skeleton import Skeleton, _skeleton_pairs, _skeleton_paper
+from crowdmocap.reconstruction.twist import twist_corrected
 
 FloatArray = NDArray[np.float64]
 
@@ -175,6 +176,9 @@ class EstimationReport:
         (:mod:`.outliers`): samples re-read as another marker, samples dropped as
         disagreeing with the participant's other markers or with its track, frames
         of lone islands dropped (None for the paper's method or with the checks off).
+    twisted_frames
+        Default method: participant-frames whose orientation follows a torso twist
+        the markers show (:mod:`.twist`).
     """
 
     method: str
@@ -183,6 +187,7 @@ class EstimationReport:
     participants: tuple[ParticipantReport, ...]
     calibration: Calibration | None = None
     marker_check: dict[str, int] | None = None
+    twisted_frames: int = 0
 
     @property
     def used_mean_skeleton(self) -> tuple[str, ...]:
@@ -199,6 +204,7 @@ class EstimationReport:
             "participants": [r.to_dict() for r in self.participants],
             "calibration": None if self.calibration is None else self.calibration.to_dict(),
             "marker_check": None if self.marker_check is None else dict(self.marker_check),
+            "twisted_frames": self.twisted_frames,
         }
 
 
@@ -284,6 +290,7 @@ def estimate_trajectories_with_report(
         out, source, skeleton, cal = _estimate_paper(marker_set, lane, options, alpha, sign)
     else:
         out, source, skeleton, cal = _estimate_default(marker_set, lane, options, alpha, checks)
+    twisted = checks.pop("twisted_frames", 0)
     source[~has.any(axis=0)[None, :].repeat(has.shape[0], 0)] = SOURCE_ABSENT
     out[source == SOURCE_ABSENT] = np.nan
     trajectories = Trajectories(
@@ -300,6 +307,7 @@ def estimate_trajectories_with_report(
         _participant_reports(marker_set, skeleton, source, has),
         cal,
         checks or None,
+        twisted,
     )
     return trajectories, report
 
@@ -381,6 +389,11 @@ def _estimate_default(
         skeleton = _skeleton_pairs(positions, alpha, marker_set.markers)
     else:
         skeleton = _skeleton_paper(positions, marker_set.markers)
+    if options.twist_threshold_deg > 0:
+        alpha, checks["twisted_frames"] = twist_corrected(
+            alpha, positions, skeleton.offsets, frame_rate=fr,
+            threshold=np.radians(options.twist_threshold_deg),
+        )  # fmt: skip
     centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
     if options.outlier_tolerance > 0:
         check = _check_markers(positions, centres, alpha, skeleton, options, fr)

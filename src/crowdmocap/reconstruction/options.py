@@ -80,6 +80,11 @@ class EstimationOptions:
         same place along the lane, averaged over this length in metres
         (:func:`~crowdmocap.reconstruction.orientation.place_corrected`); corrects
         where the participant's own shoulders are not seen. 0 turns it off.
+    twist_threshold_deg
+        Default method: where the markers seen fit the skeleton turned by more than
+        this (degrees) from ``alpha`` for a moment (a torso twisted to look back or to
+        start walking), the turn is added to ``alpha``
+        (:func:`~crowdmocap.reconstruction.twist.twist_corrected`). 0 turns it off.
     anchor_decay_s
         Default method: where only some markers are seen, their combination is
         corrected along the walking direction by its error measured where they are
@@ -128,6 +133,7 @@ class EstimationOptions:
     stop_speed: float = 0.1
     shoulder_window_s: float = 2.0
     place_window_m: float = 1.75
+    twist_threshold_deg: float = 12.0
     anchor_decay_s: float = 1.0
     anchor_baseline_s: float = 2.0
     calibrate: bool = True
@@ -186,6 +192,11 @@ class EstimationOptions:
             raise ConfigError(
                 f"Expected place_window_m >= 0, but got {self.place_window_m!r}.",
                 hint="use 0 to keep the lane direction as the shoulders of each correct it",
+            )
+        if not self.twist_threshold_deg >= 0:
+            raise ConfigError(
+                f"Expected twist_threshold_deg >= 0, but got {self.twist_threshold_deg!r}.",
+                hint="use 0 to keep the orientation the lane and the shoulders give",
             )
         if not self.anchor_decay_s >= 0:
             raise ConfigError(

@@ -1,0 +1,157 @@
+"""Torso twist: frames where the markers seen show a body turned far from ``alpha``.
+
+The orientation ``alpha`` (eq. 4) is the lane direction, corrected over seconds by
+the shoulders on an oval. A walker who turns the torso well away from it for a
+moment (looking back, starting to walk, squeezing past) moves every marker's
+offset: with ``H`` hidden, the centre the shoulders imply is then off by several
+centimetres, and the marker check drops the shoulder that disagrees most. Where the
+markers seen fit the skeleton turned by an angle far larger than the gait's yaw,
+and fit it well, that angle is added to ``alpha`` (:func:`twist_corrected`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdmocap.reconstruction.orientation import _window_means, rotate_z
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["measured_twist", "twist_corrected"]
+
+
+def measured_twist(
+    positions: FloatArray, alpha: FloatArray, offsets: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Turn about z that best maps the skeleton in the ``alpha`` frame onto the markers.
+
+    A two-dimensional Procrustes fit per participant-frame over the markers seen:
+    both sets are centred on their mean, the angle maximises their agreement.
+
+    Parameters
+    ----------
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    alpha
+        ``(n_frames, n_participants)`` orientation in radians.
+    offsets
+        ``(n_participants, n_markers, 3)`` skeleton offsets in the body frame.
+
+    Returns
+    -------
+    angle
+        ``(n_frames, n_participants)`` radians in ``(-pi, pi]`` (0 with fewer than
+        two markers).
+    leverage
+        Sum of squared horizontal distances (m^2) of the skeleton's markers seen
+        from their mean: how well the frame determines the angle.
+    residual
+        Root mean square horizontal distance (m) between the turned skeleton and the
+        markers, NaN with fewer than two markers.
+    """
+    seen = np.isfinite(positions[..., 0]) & np.isfinite(alpha)[..., None]
+    count = seen.sum(axis=2)
+    model = rotate_z(np.where(np.isfinite(alpha), alpha, 0.0)[..., None], offsets[None])[..., :2]
+    data = np.where(seen[..., None], positions[..., :2], 0.0)
+    model = np.where(seen[..., None], model, 0.0)
+    many = np.maximum(count, 1)[..., None, None]
+    a = np.where(seen[..., None], model - model.sum(axis=2, keepdims=True) / many, 0.0)
+    b = np.where(seen[..., None], data - data.sum(axis=2, keepdims=True) / many, 0.0)
+    cross = (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]).sum(axis=2)
+    dot = (a * b).sum(axis=(2, 3))
+    angle = np.where(count >= 2, np.arctan2(cross, dot), 0.0)
+    leverage = np.where(count >= 2, (a**2).sum(axis=(2, 3)), 0.0)
+    # |b - R a|^2 summed over the markers, R the turn by ``angle``.
+    miss = leverage + (b**2).sum(axis=(2, 3)) - 2.0 * (np.cos(angle) * dot + np.sin(angle) * cross)
+    rms = np.sqrt(np.maximum(miss, 0.0) / np.maximum(count, 1))
+    residual = np.where(count >= 2, rms, np.nan)
+    return angle, leverage, residual
+
+
+def twist_corrected(
+    alpha: FloatArray,
+    positions: FloatArray,
+    offsets: FloatArray,
+    *,
+    frame_rate: float,
+    threshold: float = np.radians(12.0),
+    window_s: float = 0.1,
+    hold_s: float = 1.0,
+    min_leverage: float = 0.02,
+    max_residual: float = 0.02,
+    max_twist: float = np.radians(60.0),
+) -> tuple[FloatArray, int]:
+    """Add the torso twist to ``alpha`` where it is large and the markers fit it well.
+
+    The per-frame twist of :func:`measured_twist` (frames whose markers span at least
+    ``min_leverage``, fit the turned skeleton within ``max_residual`` and turn it by at
+    most ``max_twist``) is averaged
+    over ``window_s`` either side, weighted by leverage, and interpolated across
+    frames that do not measure it (a shoulder seen alone) up to ``hold_s`` from a
+    frame that does (held at the ends of the measured stretches). Twists under ``threshold``
+    (the gait's yaw and the shoulders' noise) change nothing; from ``threshold`` to
+    twice it the share added grows from none to all, so that ``alpha`` does not
+    jump.
+
+    Parameters
+    ----------
+    alpha
+        ``(n_frames, n_participants)`` orientation in radians.
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    offsets
+        ``(n_participants, n_markers, 3)`` skeleton offsets in the body frame.
+    frame_rate
+        Frames per second.
+    threshold
+        Smallest twist (radians) that is corrected.
+    window_s
+        Half-window (seconds) of the average.
+    hold_s
+        Farthest (seconds) a measured twist is carried to frames without one.
+    min_leverage
+        Least spread (m^2, :func:`measured_twist`) of a frame that measures the twist.
+    max_residual
+        Largest misfit (m) of a frame that measures the twist.
+    max_twist
+        Largest twist (radians) a frame may measure: more is a shoulder named on the
+        wrong side (``L`` for ``R``, which two markers alone fit as well as a turn),
+        not a torso turned while walking.
+
+    Returns
+    -------
+    alpha
+        ``(n_frames, n_participants)`` radians.
+    n_frames
+        Participant-frames whose orientation changed.
+    """
+    angle, leverage, residual = measured_twist(positions, alpha, offsets)
+    fits = (leverage >= min_leverage) & (residual <= max_residual) & (np.abs(angle) <= max_twist)
+    weight = np.where(fits, leverage, 0.0)
+    total, (cos_sum, sin_sum) = _window_means(
+        weight, (np.cos(angle), np.sin(angle)), max(1, round(window_s * frame_rate))
+    )
+    mean = _carried(np.arctan2(sin_sum, cos_sum), total > 0, round(hold_s * frame_rate))
+    share = np.clip((np.abs(mean) - threshold) / threshold, 0.0, 1.0)
+    share = np.where(np.isfinite(alpha), share, 0.0)
+    return np.asarray(alpha + share * mean), int((share > 0).sum())
+
+
+def _carried(angle: FloatArray, measured: NDArray[np.bool_], hold: int) -> FloatArray:
+    """Interpolate ``angle`` along axis 0 between the ``measured`` frames.
+
+    Held at the ends; 0 farther than ``hold`` frames from every measured frame.
+    """
+    n = angle.shape[0]
+    frames = np.arange(n)
+    out = np.zeros(angle.shape)
+    for p in np.flatnonzero(measured.any(axis=0)):  # participants, not frames
+        at = np.flatnonzero(measured[:, p])
+        out[:, p] = np.interp(frames, at, np.unwrap(angle[at, p]))
+    previous = np.maximum.accumulate(np.where(measured, frames[:, None], -n - hold), axis=0)
+    following = np.minimum.accumulate(
+        np.where(measured, frames[:, None], 2 * n + hold)[::-1], axis=0
+    )[::-1]
+    near = np.minimum(frames[:, None] - previous, following - frames[:, None]) <= hold
+    return np.where(near, out, 0.0)
