@@ -38,6 +38,16 @@ def test_measured_twist_is_the_turn_of_the_markers_seen():
     assert np.isnan(residual[3, 0])
 
 
+def test_a_marker_without_skeleton_offset_is_left_out():
+    """An offset the skeleton does not know (NaN) neither measures nor spoils the twist."""
+    markers, alpha = _body(np.full(50, 30.0))
+    offsets = OFFSETS.copy()
+    offsets[0] = np.nan
+    angle, _, residual = measured_twist(markers, alpha, offsets[None])
+    np.testing.assert_allclose(np.degrees(angle), 30.0, atol=1e-9)
+    assert np.isfinite(residual).all()
+
+
 def test_large_twists_are_added_and_small_ones_left():
     """The gait's few degrees change nothing; 40 degrees is followed in full."""
     twist = np.concatenate((np.full(100, 5.0), np.full(100, 40.0), np.full(100, -8.0)))
