@@ -50,11 +50,8 @@ def measured_twist(
         Root mean square horizontal distance (m) between the turned skeleton and the
         markers, NaN with fewer than two markers.
     """
-    seen = (
-        np.isfinite(positions[..., 0])
-        & np.isfinite(alpha)[..., None]
-        & np.isfinite(offsets[..., :2]).all(axis=-1)[None]
-    )
+    known = np.asarray(np.isfinite(offsets[..., :2]).all(axis=-1), dtype=bool)
+    seen = np.isfinite(positions[..., 0]) & np.isfinite(alpha)[..., None] & known[None]
     count = seen.sum(axis=2)
     model = rotate_z(np.where(np.isfinite(alpha), alpha, 0.0)[..., None], offsets[None])[..., :2]
     data = np.where(seen[..., None], positions[..., :2], 0.0)
