@@ -279,8 +279,9 @@ def assign_fragments(
 
     ``owner`` (``(n_fragments,)``, -1 for none) names, for a fragment that no
     participant keeps so, the participant whose chain grouped it with other markers
-    seen at the same time: that participant keeps it within the distance limits
-    whatever its drift, unless it stays still while they move on (see
+    seen at the same time: that participant keeps it within the owner's distance
+    limits (``assign_owner_mean_distance_m``, ``assign_owner_max_distance_m``) whatever
+    its drift, unless it stays still while they move on (see
     ``assign_still_m``) and, with ``group`` (each fragment's group), is not rigid with
     the markers of its group seen with it (``assign_rigid_range_m``, see
     :func:`rigid_with_companions`). A body turned
@@ -400,7 +401,10 @@ def assign_fragments(
     participant = np.where(np.isfinite(score[idx, best]), cand[idx, best], -1)
     mean_cost, max_cost = means[idx, best], maxes[idx, best]
     if owner is not None:
-        kept = (participant < 0) & (owner >= 0) & near[:, k] & ~still
+        near_owner = (means[:, k] < options.assign_owner_mean_distance_m) & (
+            maxes[:, k] < options.assign_owner_max_distance_m
+        )
+        kept = (participant < 0) & (owner >= 0) & near_owner & ~still
         participant = np.where(kept, owner, participant)
         mean_cost = np.where(kept, means[:, k], mean_cost)
         max_cost = np.where(kept, maxes[:, k], max_cost)

@@ -80,6 +80,11 @@ class LabelingOptions:
         Assignment of a fragment to a participant track: largest mean distance.
     assign_max_distance_m
         Assignment of a fragment to a participant track: largest distance.
+    assign_owner_mean_distance_m, assign_owner_max_distance_m
+        The same limits for a fragment its group ties to a participant (``owner`` of
+        :func:`~crowdmocap.labeling.assignment.assign_fragments`): grouped with that
+        participant's markers seen at the same time, it stays theirs further from a
+        centre that a body turning on the spot in a jam moves off its markers.
     assign_lateral_tolerance_m
         Lateral distance to the track centre that costs nothing (half a body width).
     static_speed_m_per_s
@@ -213,6 +218,8 @@ class LabelingOptions:
     link_relax_scales: tuple[float, ...] = ()
     assign_mean_distance_m: float = 0.15
     assign_max_distance_m: float = 0.35
+    assign_owner_mean_distance_m: float = 0.22
+    assign_owner_max_distance_m: float = 0.45
     assign_lateral_tolerance_m: float = 0.3
     static_speed_m_per_s: float = 0.03
     static_min_duration_s: float = 2.0
@@ -277,6 +284,8 @@ class LabelingOptions:
             "link_gate_m",
             "assign_mean_distance_m",
             "assign_max_distance_m",
+            "assign_owner_mean_distance_m",
+            "assign_owner_max_distance_m",
             "static_group_min_duration_s",
             "assign_still_m",
             "assign_still_ratio",

@@ -173,6 +173,33 @@ def test_owner_keeps_a_creeping_bodys_marker_but_not_a_still_point():
     assert owned.participant.tolist() == [0, -1]
 
 
+def test_owner_keeps_a_shoulder_a_body_turned_on_the_spot_holds_along_the_lane():
+    """A walker creeping at 0.1 m/s in a jam stands turned across the lane: one shoulder
+    is 0.19 m ahead of the centre along the lane for 0.5 s, moving with the body. Alone it
+    is too far for anyone (0.15 m); grouped with the walker's markers it stays the
+    walker's (0.22 m for an owner). A point 0.3 m ahead is nobody's even so."""
+    n_frames = 60
+    s = 1.0 + 0.1 * np.arange(n_frames) / 120
+    ptracks = ParticipantTracks(
+        s[:, None], np.zeros((n_frames, 1)), np.ones((n_frames, 1), bool), LANE.length
+    )
+    for ahead, free, owned in ((0.19, -1, 0), (0.3, -1, -1)):
+        dense = np.full((n_frames, 1, 3), np.nan)
+        dense[:, 0, :2] = LANE.from_lane(s + ahead, np.zeros(n_frames))
+        dense[:, :, 2] = 1.4
+        cap = Capture.from_dense(dense, ["*0"], 120.0, units="m")
+        table = SampleTable.build(cap, LANE)
+        options = LabelingOptions()
+        assert assign_fragments(cap, table, ptracks, options).participant[0] == free
+        result = assign_fragments(cap, table, ptracks, options, owner=np.array([0]))
+        assert result.participant[0] == owned, ahead
+    former = LabelingOptions(assign_owner_mean_distance_m=0.15, assign_owner_max_distance_m=0.35)
+    dense[:, 0, :2] = LANE.from_lane(s + 0.19, np.zeros(n_frames))
+    cap = Capture.from_dense(dense, ["*0"], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    assert assign_fragments(cap, table, ptracks, former, owner=np.array([0])).participant[0] == -1
+
+
 def test_a_shoulder_the_body_turns_about_stays_its_participants():
     """A walker turns 60 degrees in 0.5 s about its left shoulder: the shoulder stands
     still while the centre (between the shoulders) moves 0.17 m along the lane, as a
