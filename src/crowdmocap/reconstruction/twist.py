@@ -87,13 +87,12 @@ def twist_corrected(
 
     The per-frame twist of :func:`measured_twist` (frames whose markers span at least
     ``min_leverage``, fit the turned skeleton within ``max_residual`` and turn it by at
-    most ``max_twist``) is averaged
-    over ``window_s`` either side, weighted by leverage, and interpolated across
-    frames that do not measure it (a shoulder seen alone) up to ``hold_s`` from a
-    frame that does (held at the ends of the measured stretches). Twists under ``threshold``
-    (the gait's yaw and the shoulders' noise) change nothing; from ``threshold`` to
-    twice it the share added grows from none to all, so that ``alpha`` does not
-    jump.
+    most ``max_twist``) is averaged over ``window_s`` either side, weighted by
+    leverage, and interpolated across frames that do not measure it (a shoulder seen
+    alone) up to ``hold_s`` from a frame that does (held at the ends of the measured
+    stretches). Twists under ``threshold`` (the gait's yaw and the shoulders' noise)
+    change nothing; from ``threshold`` to twice it the share added grows from none to
+    all, so that ``alpha`` does not jump.
 
     Parameters
     ----------
@@ -149,7 +148,7 @@ def _carried(angle: FloatArray, measured: NDArray[np.bool_], hold: int) -> Float
     out = np.zeros(angle.shape)
     for p in np.flatnonzero(measured.any(axis=0)):  # participants, not frames
         at = np.flatnonzero(measured[:, p])
-        out[:, p] = np.interp(frames, at, np.unwrap(angle[at, p]))
+        out[:, p] = np.interp(frames, at, angle[at, p])  # within +-max_twist: no wrap
     previous = np.maximum.accumulate(np.where(measured, frames[:, None], -n - hold), axis=0)
     following = np.minimum.accumulate(
         np.where(measured, frames[:, None], 2 * n + hold)[::-1], axis=0
