@@ -233,7 +233,7 @@ class LabelingOptions:
     review_margin_m: float = 0.05
     name_max_misfit_m: float = 0.1
     name_long_fragment_s: float = 0.5
-    name_long_misfit_factor: float = 1.0
+    name_long_misfit_factor: float = 1.25
     name_alone_misfit_factor: float = 2.0
     name_centre_window_s: float = 0.5
     name_centre_long_window_s: float = 1.5

@@ -102,4 +102,24 @@ def test_torsos_turned_from_the_lane_and_from_their_walk(monkeypatch):
     assert scores.right_name_strict >= 0.99
     monkeypatch.setattr(naming, "_shoulder_heading", lambda *args: None)
     without = score_scene(scene, label_capture(scene.capture, LANE, n_participants=6))
-    assert without.right_participant < 0.95
+    assert without.right_participant < scores.right_participant - 0.03
+
+
+def test_long_fragments_of_torsos_turning_away_keep_their_names():
+    """Six walkers turn their torsos from the lane by up to 55 degrees over the last
+    4 s of a 10 s trial (30 % loss), as walkers slowing down at a trial's end may: a
+    long shoulder fragment drifts from its role's offsets as the turn grows. Long
+    fragments (0.5 s and more) are rarely ghosts and are held to a misfit limit 1.25
+    times the short ones' (0.125 m); at the short ones' 0.1 m they fell out."""
+    rng = np.random.default_rng(1)
+    s, d = single_file(6, 10.0, rng=rng)
+    t = np.arange(s.shape[0])[:, None] / 120.0
+    turn = np.radians(55.0) * np.clip((t - 6.0) / 4.0, 0.0, 1.0) * np.ones((1, 6))
+    scene = make_scene(s, d, rng=rng, loss=0.3, turn=turn)
+    scores = score_scene(scene, label_capture(scene.capture, LANE, n_participants=6))
+    assert scores.right_participant >= 0.99
+    former = LabelingOptions(name_long_misfit_factor=1.0)
+    before = score_scene(
+        scene, label_capture(scene.capture, LANE, n_participants=6, options=former)
+    )
+    assert before.right_participant < 0.985
