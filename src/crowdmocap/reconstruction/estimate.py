@@ -290,7 +290,7 @@ def estimate_trajectories_with_report(
         out, source, skeleton, cal = _estimate_paper(marker_set, lane, options, alpha, sign)
     else:
         out, source, skeleton, cal = _estimate_default(marker_set, lane, options, alpha, checks)
-    twisted = checks.pop("twisted_frames", 0)
+    twisted = checks.pop("twisted_frames", 0)  # reported on its own, not as a marker check
     source[~has.any(axis=0)[None, :].repeat(has.shape[0], 0)] = SOURCE_ABSENT
     out[source == SOURCE_ABSENT] = np.nan
     trajectories = Trajectories(
