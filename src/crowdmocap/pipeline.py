@@ -59,7 +59,9 @@ class Reconstruction:
     labeled_input
         True when the input was already labeled (labeling skipped).
     estimation
-        The estimation's per-participant report.
+        The estimation's report, per participant and for the trial (calibration,
+        marker checks, twisted frames), as
+        :meth:`~crowdmocap.reconstruction.estimate.EstimationReport.to_dict` gives it.
     warnings
         Plain-words warnings raised on the way.
     timings

@@ -286,11 +286,13 @@ def estimate_trajectories_with_report(
     if options.orientation == "velocity":
         alpha = _velocity_alpha(marker_set, lane, options, alpha, sign)
     checks: dict[str, int] = {}
+    twisted = 0
     if method == "paper":
         out, source, skeleton, cal = _estimate_paper(marker_set, lane, options, alpha, sign)
     else:
-        out, source, skeleton, cal = _estimate_default(marker_set, lane, options, alpha, checks)
-    twisted = checks.pop("twisted_frames", 0)  # reported on its own, not as a marker check
+        out, source, skeleton, cal, twisted = _estimate_default(
+            marker_set, lane, options, alpha, checks
+        )
     source[~has.any(axis=0)[None, :].repeat(has.shape[0], 0)] = SOURCE_ABSENT
     out[source == SOURCE_ABSENT] = np.nan
     trajectories = Trajectories(
@@ -380,7 +382,7 @@ def _estimate_default(
     options: EstimationOptions,
     alpha: FloatArray,
     checks: dict[str, int],
-) -> tuple[FloatArray, NDArray[np.int8], Skeleton, Calibration | None]:
+) -> tuple[FloatArray, NDArray[np.int8], Skeleton, Calibration | None, int]:
     positions = marker_set.positions
     visible = marker_set.visible
     fr = marker_set.frame_rate
@@ -389,8 +391,9 @@ def _estimate_default(
         skeleton = _skeleton_pairs(positions, alpha, marker_set.markers)
     else:
         skeleton = _skeleton_paper(positions, marker_set.markers)
+    twisted = 0
     if options.twist_threshold_deg > 0:
-        alpha, checks["twisted_frames"] = twist_corrected(
+        alpha, twisted = twist_corrected(
             alpha, positions, skeleton.offsets, frame_rate=fr,
             threshold=np.radians(options.twist_threshold_deg),
         )  # fmt: skip
@@ -485,7 +488,7 @@ def _estimate_default(
     xy = lane.from_lane(s1, d1)
     out = np.concatenate((xy, z1[..., None]), axis=-1)
     out[has] = centre[has]
-    return out, source, skeleton, cal
+    return out, source, skeleton, cal, twisted
 
 
 def _check_markers(

@@ -83,7 +83,7 @@ class EstimationOptions:
     twist_threshold_deg
         Default method: where the markers seen fit the skeleton turned by more than
         this (degrees) from ``alpha`` for a moment (a torso twisted to look back or to
-        start walking), the turn is added to ``alpha``
+        start walking), the turn is added to ``alpha``, in full from twice this
         (:func:`~crowdmocap.reconstruction.twist.twist_corrected`). 0 turns it off.
     anchor_decay_s
         Default method: where only some markers are seen, their combination is
@@ -193,9 +193,10 @@ class EstimationOptions:
                 f"Expected place_window_m >= 0, but got {self.place_window_m!r}.",
                 hint="use 0 to keep the lane direction as the shoulders of each correct it",
             )
-        if not self.twist_threshold_deg >= 0:
+        if not 0 <= self.twist_threshold_deg < float("inf"):
             raise ConfigError(
-                f"Expected twist_threshold_deg >= 0, but got {self.twist_threshold_deg!r}.",
+                "Expected twist_threshold_deg >= 0 and finite, but got "
+                f"{self.twist_threshold_deg!r}.",
                 hint="use 0 to keep the orientation the lane and the shoulders give",
             )
         if not self.anchor_decay_s >= 0:

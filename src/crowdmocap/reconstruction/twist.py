@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdmocap.errors import ConfigError
 from crowdmocap.reconstruction.orientation import _window_means, rotate_z
 
 FloatArray = NDArray[np.float64]
@@ -41,7 +42,7 @@ def measured_twist(
     Returns
     -------
     angle
-        ``(n_frames, n_participants)`` radians in ``(-pi, pi]`` (0 with fewer than
+        ``(n_frames, n_participants)`` radians in ``[-pi, pi]`` (0 with fewer than
         two markers).
     leverage
         Sum of squared horizontal distances (m^2) of the skeleton's markers seen
@@ -51,7 +52,8 @@ def measured_twist(
         markers, NaN with fewer than two markers.
     """
     known = np.asarray(np.isfinite(offsets[..., :2]).all(axis=-1), dtype=bool)
-    seen = np.isfinite(positions[..., 0]) & np.isfinite(alpha)[..., None] & known[None]
+    measured = np.asarray(np.isfinite(positions[..., :2]).all(axis=-1), dtype=bool)
+    seen = measured & np.isfinite(alpha)[..., None] & known[None]
     count = seen.sum(axis=2)
     model = rotate_z(np.where(np.isfinite(alpha), alpha, 0.0)[..., None], offsets[None])[..., :2]
     data = np.where(seen[..., None], positions[..., :2], 0.0)
@@ -88,9 +90,10 @@ def twist_corrected(
     The per-frame twist of :func:`measured_twist` (frames whose markers span at least
     ``min_leverage``, fit the turned skeleton within ``max_residual`` and turn it by at
     most ``max_twist``) is averaged over ``window_s`` either side, weighted by
-    leverage, and interpolated across frames that do not measure it (a shoulder seen
-    alone) up to ``hold_s`` from a frame that does (held at the ends of the measured
-    stretches). Twists under ``threshold`` (the gait's yaw and the shoulders' noise)
+    leverage, and carried to frames that do not measure it (a shoulder seen alone):
+    interpolated across gaps of up to twice ``hold_s``, held otherwise, fading to
+    nothing between half ``hold_s`` and ``hold_s`` beyond the frames the average
+    reaches. Twists under ``threshold`` (the gait's yaw and the shoulders' noise)
     change nothing; from ``threshold`` to twice it the share added grows from none to
     all, so that ``alpha`` does not jump.
 
@@ -105,11 +108,12 @@ def twist_corrected(
     frame_rate
         Frames per second.
     threshold
-        Smallest twist (radians) that is corrected.
+        Smallest twist (radians) that is corrected; finite and above 0.
     window_s
         Half-window (seconds) of the average.
     hold_s
-        Farthest (seconds) a measured twist is carried to frames without one.
+        Farthest (seconds) a measured twist is carried to frames without one (beyond
+        the ``window_s`` of the average).
     min_leverage
         Least spread (m^2, :func:`measured_twist`) of a frame that measures the twist.
     max_residual
@@ -117,7 +121,7 @@ def twist_corrected(
     max_twist
         Largest twist (radians) a frame may measure: more is a shoulder named on the
         wrong side (``L`` for ``R``, which two markers alone fit as well as a turn),
-        not a torso turned while walking.
+        not a torso turned while walking. Under pi.
 
     Returns
     -------
@@ -126,6 +130,11 @@ def twist_corrected(
     n_frames
         Participant-frames whose orientation changed.
     """
+    if not 0.0 < threshold < np.inf:
+        raise ConfigError(
+            f"Expected threshold > 0 and finite, but got {threshold!r}.",
+            hint="pass a twist in radians, e.g. numpy.radians(12.0)",
+        )
     angle, leverage, residual = measured_twist(positions, alpha, offsets)
     fits = (leverage >= min_leverage) & (residual <= max_residual) & (np.abs(angle) <= max_twist)
     weight = np.where(fits, leverage, 0.0)
@@ -139,19 +148,31 @@ def twist_corrected(
 
 
 def _carried(angle: FloatArray, measured: NDArray[np.bool_], hold: int) -> FloatArray:
-    """Interpolate ``angle`` along axis 0 between the ``measured`` frames.
+    """Carry ``angle`` along axis 0 from the ``measured`` frames to the others.
 
-    Held at the ends; 0 farther than ``hold`` frames from every measured frame.
+    Between two measured frames at most ``2 * hold`` apart it is interpolated
+    linearly, elsewhere the nearest measured value is taken; it then fades linearly
+    to 0 over the last half of ``hold`` frames from the nearest measured frame (0
+    beyond), so that nothing jumps. The angles lie within ``+-max_twist`` of
+    :func:`twist_corrected` (under pi): they are interpolated without wrapping.
     """
     n = angle.shape[0]
-    frames = np.arange(n)
-    out = np.zeros(angle.shape)
-    for p in np.flatnonzero(measured.any(axis=0)):  # participants, not frames
-        at = np.flatnonzero(measured[:, p])
-        out[:, p] = np.interp(frames, at, angle[at, p])  # within +-max_twist: no wrap
-    previous = np.maximum.accumulate(np.where(measured, frames[:, None], -n - hold), axis=0)
-    following = np.minimum.accumulate(
-        np.where(measured, frames[:, None], 2 * n + hold)[::-1], axis=0
-    )[::-1]
-    near = np.minimum(frames[:, None] - previous, following - frames[:, None]) <= hold
-    return np.where(near, out, 0.0)
+    frames = np.arange(n)[:, None]
+    cols = np.arange(angle.shape[1])[None, :]
+    before = np.maximum.accumulate(np.where(measured, frames, -1), axis=0)
+    after = np.minimum.accumulate(np.where(measured, frames, n)[::-1], axis=0)[::-1]
+    has_before, has_after = before >= 0, after < n
+    at_before = np.where(has_before, angle[np.clip(before, 0, n - 1), cols], 0.0)
+    at_after = np.where(has_after, angle[np.clip(after, 0, n - 1), cols], 0.0)
+    to_before = np.where(has_before, frames - before, np.inf)
+    to_after = np.where(has_after, after - frames, np.inf)
+    gap = after - before
+    between = has_before & has_after & (gap <= 2 * hold)
+    share = np.where(gap > 0, (frames - before) / np.maximum(gap, 1), 0.0)
+    value = np.where(
+        between,
+        at_before + share * (at_after - at_before),
+        np.where(to_before <= to_after, at_before, at_after),
+    )
+    fade = np.clip((hold - np.minimum(to_before, to_after)) / max(hold / 2, 1.0), 0.0, 1.0)
+    return np.asarray(value * fade)

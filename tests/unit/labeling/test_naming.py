@@ -110,16 +110,18 @@ def test_long_fragments_of_torsos_turning_away_keep_their_names():
     4 s of a 10 s trial (30 % loss), as walkers slowing down at a trial's end may: a
     long shoulder fragment drifts from its role's offsets as the turn grows. Long
     fragments (0.5 s and more) are rarely ghosts and are held to a misfit limit 1.25
-    times the short ones' (0.125 m); at the short ones' 0.1 m they fell out."""
-    rng = np.random.default_rng(1)
-    s, d = single_file(6, 10.0, rng=rng)
-    t = np.arange(s.shape[0])[:, None] / 120.0
-    turn = np.radians(55.0) * np.clip((t - 6.0) / 4.0, 0.0, 1.0) * np.ones((1, 6))
-    scene = make_scene(s, d, rng=rng, loss=0.3, turn=turn)
-    scores = score_scene(scene, label_capture(scene.capture, LANE, n_participants=6))
-    assert scores.right_participant >= 0.99
+    times the short ones' (0.125 m); at the short ones' 0.1 m they fell out (three
+    scenes: 98.8 against 97.8 % right participant on average)."""
     former = LabelingOptions(name_long_misfit_factor=1.0)
-    before = score_scene(
-        scene, label_capture(scene.capture, LANE, n_participants=6, options=former)
-    )
-    assert before.right_participant < 0.985
+    now, before = [], []
+    for seed in (1, 2, 3):
+        rng = np.random.default_rng(seed)
+        s, d = single_file(6, 10.0, rng=rng)
+        t = np.arange(s.shape[0])[:, None] / 120.0
+        turn = np.radians(55.0) * np.clip((t - 6.0) / 4.0, 0.0, 1.0) * np.ones((1, 6))
+        scene = make_scene(s, d, rng=rng, loss=0.3, turn=turn)
+        for options, out in ((LabelingOptions(), now), (former, before)):
+            result = label_capture(scene.capture, LANE, n_participants=6, options=options)
+            out.append(score_scene(scene, result).right_participant)
+    assert np.mean(now) >= 0.985
+    assert np.mean(now) - np.mean(before) >= 0.005

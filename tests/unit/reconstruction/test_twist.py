@@ -5,7 +5,7 @@ import pytest
 
 from crowdmocap.data import MarkerSet
 from crowdmocap.errors import ConfigError
-from crowdmocap.reconstruction import EstimationOptions, estimate_trajectories
+from crowdmocap.reconstruction import EstimationOptions, estimate_trajectories_with_report
 from crowdmocap.reconstruction.orientation import rotate_z
 from crowdmocap.reconstruction.twist import measured_twist, twist_corrected
 
@@ -61,7 +61,7 @@ def test_large_twists_are_added_and_small_ones_left():
 
 
 def test_twist_is_carried_to_a_shoulder_seen_alone():
-    """L alone for 0.4 s inside a 40-degree twist takes the twist measured around it."""
+    """L alone for 0.5 s inside a 40-degree twist takes the twist measured around it."""
     markers, alpha = _body(np.full(300, 40.0))
     markers[100:150, 0, [0, 2, 3]] = np.nan
     out, _ = twist_corrected(alpha, markers, OFFSETS[None], frame_rate=100.0)
@@ -94,16 +94,38 @@ def test_twisted_torso_without_head_is_estimated_at_its_centre(rng):
     positions[frames, 0] = turned + centre[:, None]
     positions[frames, 0, 0] = np.nan
     markers = MarkerSet(100.0, trial.markers.participants, trial.markers.markers, positions)
-    errors = {}
+    errors, twisted = {}, {}
     for threshold in (0.0, 12.0):
         options = EstimationOptions(twist_threshold_deg=threshold)
-        traj = estimate_trajectories(markers, trial.lane, options=options)
+        traj, report = estimate_trajectories_with_report(markers, trial.lane, options=options)
         errors[threshold] = horizontal_error(trial.truth, traj.positions)[frames, 0]
+        twisted[threshold] = report.twisted_frames
+        assert "twisted_frames" not in (report.marker_check or {})
+    assert twisted[0.0] == 0
+    assert 150 <= twisted[12.0] <= 260  # the 150 frames and the average's reach
     assert errors[0.0].max() > 0.03
     assert errors[12.0][15:-15].max() < 0.005
     assert errors[12.0].max() < 0.02
 
 
-def test_twist_option_is_validated():
+def test_the_carried_twist_fades_out_without_a_jump():
+    """A 40-degree twist measured for 1 s, then L alone for 3 s: the twist is held, then
+    fades to nothing between 0.5 s and 1 s beyond the frames the average reaches, never
+    changing by more than 3 degrees from one frame to the next (a 40-degree drop at
+    once, before the fade)."""
+    markers, alpha = _body(np.full(400, 40.0))
+    markers[100:, 0, [0, 2, 3]] = np.nan
+    out, _ = twist_corrected(alpha, markers, OFFSETS[None], frame_rate=100.0)
+    turn = np.degrees(out - alpha)[:, 0]
+    np.testing.assert_allclose(turn[:150], 40.0, atol=1e-9)
+    assert np.abs(np.diff(turn)).max() < 3.0
+    np.testing.assert_array_equal(turn[210:], 0.0)
+
+
+@pytest.mark.parametrize("threshold", [-1.0, float("inf"), float("nan")])
+def test_twist_option_is_validated(threshold):
     with pytest.raises(ConfigError, match="twist_threshold_deg"):
-        EstimationOptions(twist_threshold_deg=-1.0)
+        EstimationOptions(twist_threshold_deg=threshold)
+    markers, alpha = _body(np.zeros(10))
+    with pytest.raises(ConfigError, match="threshold"):
+        twist_corrected(alpha, markers, OFFSETS[None], frame_rate=100.0, threshold=threshold)
