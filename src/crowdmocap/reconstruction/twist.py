@@ -174,5 +174,6 @@ def _carried(angle: FloatArray, measured: NDArray[np.bool_], hold: int) -> Float
         at_before + share * (at_after - at_before),
         np.where(to_before <= to_after, at_before, at_after),
     )
-    fade = np.clip((hold - np.minimum(to_before, to_after)) / max(hold / 2, 1.0), 0.0, 1.0)
-    return np.asarray(value * fade)
+    distance = np.minimum(to_before, to_after)
+    fade = np.clip((hold - distance) / max(hold / 2, 1.0), 0.0, 1.0)
+    return np.asarray(value * np.where(distance == 0, 1.0, fade))

@@ -68,6 +68,9 @@ def test_twist_is_carried_to_a_shoulder_seen_alone():
     np.testing.assert_allclose(np.degrees(out - alpha), 40.0, atol=1e-9)
     far, _ = twist_corrected(alpha, markers, OFFSETS[None], frame_rate=100.0, hold_s=0.1)
     np.testing.assert_array_equal(far[121:129], alpha[121:129])
+    none, _ = twist_corrected(alpha, markers, OFFSETS[None], frame_rate=100.0, hold_s=0.0)
+    np.testing.assert_allclose(np.degrees(none[:100] - alpha[:100]), 40.0, atol=1e-9)
+    np.testing.assert_array_equal(none[111:139], alpha[111:139])
 
 
 def test_markers_that_fit_no_turned_body_give_no_twist():
