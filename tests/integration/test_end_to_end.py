@@ -105,3 +105,20 @@ def test_summary_reports_the_labeling_and_the_estimation(reconstructed: Path) ->
     assert isinstance(estimation["twisted_frames"], int)
     assert estimation["twisted_frames"] >= 0
     assert "participants" not in estimation  # those are in summary["participants"]
+
+
+def test_reconstruct_does_not_import_the_optimisers(trial: Path) -> None:
+    """``scipy.optimize`` (a third of a second to import) is loaded only on the rare
+    paths that need it: a plain reconstruction never does (start-up counts in the
+    benchmark's ratio to streaming the file)."""
+    out = trial.parent / "out-imports"
+    code = (
+        "import sys; from crowdmocap.cli import main; "
+        f"code = main(['reconstruct', {str(trial)!r}, '--out', {str(out)!r}, '--no-report', "
+        "'-q']); print(code, 'scipy.optimize' in sys.modules)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["0", "False"]

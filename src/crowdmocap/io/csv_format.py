@@ -35,12 +35,12 @@ _MAX_DECIMALS = 12
 
 def _zero_filled(out: NDArray[np.uint8], q: NDArray[np.int64]) -> None:
     """Write the last ``out.shape[1]`` decimal digits of ``q >= 0`` (zero-filled) into ``out``."""
-    rest = q.copy()
+    rest = q
     stop = out.shape[1]
     while stop > 0:
         start = max(0, stop - _GROUP)
-        out[:, start:stop] = _QUADS[:, _GROUP - (stop - start) :][rest % 10**_GROUP]
-        rest //= 10**_GROUP
+        rest, quad = np.divmod(rest, 10**_GROUP)
+        out[:, start:stop] = _QUADS[:, _GROUP - (stop - start) :][quad]
         stop = start
 
 
@@ -112,8 +112,8 @@ def text_column(codes: NDArray[np.integer], names: Sequence[str]) -> Column:
     return table[np.asarray(codes, dtype=np.int64)]
 
 
-def format_rows(columns: Sequence[Column]) -> bytes:
-    """Join rendered columns with commas, end each row with a newline, drop the padding.
+def format_rows(columns: Sequence[Column], *, separator: str = ",") -> bytes:
+    """Join rendered columns with ``separator``, end each row with a newline, drop the padding.
 
     Raises
     ------
@@ -128,12 +128,17 @@ def format_rows(columns: Sequence[Column]) -> bytes:
             f"Expected every column to have {n} rows, but got "
             f"{[matrix.shape[0] for matrix in columns]}."
         )
+    if len(separator) != 1 or not separator.isascii() or separator == "\0":
+        raise InvalidDataError(
+            f"Expected a one-character ASCII separator, but got {separator!r}.",
+            hint='use "," or " "',
+        )
     out = np.empty((n, sum(matrix.shape[1] + 1 for matrix in columns)), dtype=np.uint8)
     at = 0
     for matrix in columns:
         out[:, at : at + matrix.shape[1]] = matrix
         at += matrix.shape[1]
-        out[:, at] = ord(",")
+        out[:, at] = ord(separator)
         at += 1
     out[:, -1] = ord("\n")
     return out.tobytes().replace(b"\x00", b"")

@@ -10,6 +10,7 @@ import numpy as np
 
 from crowdmocap.data import Trajectories
 from crowdmocap.errors import CrowdMocapError
+from crowdmocap.io.csv_format import float_column, format_rows, int_column
 
 __all__ = ["to_pedpy", "write_pedpy_txt"]
 
@@ -36,10 +37,11 @@ def write_pedpy_txt(path: str | os.PathLike[str], trajectories: Trajectories) ->
         f"# participants: {names}\n"
         "# id frame x/m y/m z/m\n"
     )
-    body = ("%d %d %.6f %.6f %.6f\n" * ids.size) % tuple(
-        np.column_stack((ids.astype(object), frames.astype(object), xyz.astype(object))).ravel()
+    body = format_rows(
+        [int_column(ids), int_column(frames)] + [float_column(xyz[:, k]) for k in range(3)],
+        separator=" ",
     )
-    Path(path).write_text(header + body, encoding="utf-8")
+    Path(path).write_bytes(header.encode("utf-8") + body)
 
 
 def to_pedpy(trajectories: Trajectories) -> Any:

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import min_weight_full_bipartite_matching
 
@@ -338,6 +337,8 @@ def _match(
         match = np.full(2 * n, -1)
         match[row_ind] = col_ind
     except ValueError:
+        from scipy.optimize import linear_sum_assignment  # rare; a costly import
+
         dense = np.full((2 * n, 2 * n), 1e9)
         dense[rows, cols] = vals
         r, c = linear_sum_assignment(dense)
@@ -704,6 +705,8 @@ def link_across_common_gaps(
             r = int(np.argmin(totals))
             rows, cols = oe, os_[np.roll(np.arange(k), -r)]
         else:
+            from scipy.optimize import linear_sum_assignment  # rare; a costly import
+
             rows, cols = linear_sum_assignment(cost)
         for i, jj in zip(rows.tolist(), cols.tolist(), strict=True):
             ce, cs = int(ends[i]), int(starts[jj])

@@ -284,24 +284,61 @@ class Naming:
     direction: FloatArray
 
 
-def _smooth_columns(values: FloatArray, weight: FloatArray, half: int) -> FloatArray:
-    """Weighted moving average along axis 0 of ``(n_frames, n)`` arrays (window 2h+1)."""
-    num = np.cumsum(np.vstack((np.zeros((1, values.shape[1])), values * weight)), axis=0)
-    den = np.cumsum(np.vstack((np.zeros((1, values.shape[1])), weight)), axis=0)
-    n = values.shape[0]
-    lo = np.clip(np.arange(n) - half, 0, n)
-    hi = np.clip(np.arange(n) + half + 1, 0, n)
-    total = den[hi] - den[lo]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(total > 0, (num[hi] - num[lo]) / np.maximum(total, 1e-12), np.nan)
+def _window_difference(cum: FloatArray, half: int) -> FloatArray:
+    """``cum[min(i + half + 1, n)] - cum[max(i - half, 0)]`` for every frame ``i``.
+
+    ``cum`` is a ``(n + 1, k)`` cumulative sum starting at 0: the result is the sum over
+    the window of ``2 half + 1`` frames centred on each frame, cut at the ends (slices,
+    no gather).
+    """
+    n = cum.shape[0] - 1
+    out = np.empty((n, cum.shape[1]))
+    inner = max(0, n - half)  # frames whose window ends inside the trial
+    out[:inner] = cum[half + 1 : half + 1 + inner]
+    out[inner:] = cum[n]
+    start = min(half, n)  # frames whose window starts at the first frame
+    out[:start] -= cum[0]
+    out[start:] -= cum[: n - start]
+    return out
+
+
+def _cumulative(x: FloatArray) -> FloatArray:
+    """``(n + 1, k)`` cumulative sum of ``(n, k)`` ``x`` along axis 0, from 0."""
+    cum = np.empty((x.shape[0] + 1, x.shape[1]))
+    cum[0] = 0.0
+    np.cumsum(x, axis=0, out=cum[1:])
+    return cum
+
+
+class _Windows:
+    """Weighted moving means along axis 0 of ``(n_frames, k)`` arrays, any half-window.
+
+    The cumulative sums are taken once; each window is then two shifted slices.
+    """
+
+    def __init__(self, values: FloatArray, weight: FloatArray) -> None:
+        self.k = values.shape[1]
+        self.cum = _cumulative(np.hstack((values * weight, weight)))
+
+    def mean(self, half: int) -> tuple[FloatArray, FloatArray]:
+        """Weighted mean (NaN without weight) and total weight in every frame's window."""
+        sums = _window_difference(self.cum, half)
+        total = sums[:, self.k :]
+        mean = np.full(total.shape, np.nan)
+        np.divide(sums[:, : self.k], np.maximum(total, 1e-12), out=mean, where=total > 0)
+        return mean, total
+
+    def overall(self) -> FloatArray:
+        """The weighted mean over all frames (NaN without weight), on every frame."""
+        total = self.cum[-1, self.k :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(total > 0, self.cum[-1, : self.k] / np.maximum(total, 1e-12), np.nan)
+        return np.repeat(mean[None, :], self.cum.shape[0] - 1, axis=0)
 
 
 def _window_sum(weight: FloatArray, half: int) -> FloatArray:
-    cum = np.cumsum(np.vstack((np.zeros((1, weight.shape[1])), weight)), axis=0)
-    n = weight.shape[0]
-    lo = np.clip(np.arange(n) - half, 0, n)
-    hi = np.clip(np.arange(n) + half + 1, 0, n)
-    return cum[hi] - cum[lo]
+    """Moving sum along axis 0 of ``(n_frames, n)`` arrays (window 2h+1)."""
+    return _window_difference(_cumulative(weight), half)
 
 
 def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) -> FloatArray:
@@ -315,17 +352,17 @@ def _adaptive_centre(values: FloatArray, weight: FloatArray, halves: list[int]) 
     the longer windows of ``halves``.
     """
     need = 2.0 * (2 * halves[0] + 1) * 0.5
-    out = _smooth_columns(values, weight, halves[-1])
-    for half in reversed(halves[:-1]):
-        mean = _smooth_columns(values, weight, half)
-        enough = (_window_sum(weight, half) >= need) & np.isfinite(mean)
-        out = np.where(enough, mean, out)
-    short = _smooth_columns(values, weight, halves[0])
-    enough = (_window_sum(weight, halves[0]) >= need) & np.isfinite(short)
+    sums = _Windows(values, weight)
+    out = sums.mean(halves[-1])[0] if halves[-1] < values.shape[0] else sums.overall()
+    for half in reversed(halves[1:-1]):
+        mean, total = sums.mean(half)
+        out = np.where((total >= need) & np.isfinite(mean), mean, out)
+    short, total = sums.mean(halves[0])
+    enough = (total >= need) & np.isfinite(short)
+    out = np.where(enough, short, out)
     # A burst of frames showing two markers or more, too short for the window, still
     # says where the body is then (the markers' relative offsets): its own short mean.
-    burst_half = max(1, halves[0] // 10)
-    burst = _smooth_columns(values, weight, burst_half)
+    burst = sums.mean(max(1, halves[0] // 10))[0]
     own = ~enough & (weight >= 2.0) & np.isfinite(burst)
     short = np.where(own, burst, short)
     out = np.where(own, burst, out)
@@ -731,6 +768,17 @@ def _name_participant(
     stops = capture.fragment_stop[frags]
     # Rows of the participant's samples (ascending), and their local fragment.
     local, rows = _rows_of(capture, frags)
+    # The rows come fragment by fragment: per-fragment sums are sums of segments.
+    present = lengths > 0
+    segment = (np.cumsum(lengths) - lengths)[present]
+
+    def per_fragment(columns: FloatArray) -> FloatArray:
+        """``(k, n_local)`` sums over each fragment's rows of ``(k, n_rows)`` columns."""
+        out = np.zeros((columns.shape[0], n_local))
+        if segment.size:
+            out[:, present] = np.add.reduceat(columns, segment, axis=1)
+        return out
+
     frame_row = table.frame[rows]
     heading_row = heading[frame_row]
     z_row = table.z[rows]
@@ -788,14 +836,19 @@ def _name_participant(
     misfit = np.zeros(n_local, dtype=bool)
     role_row = np.full(rows.size, -1, dtype=np.int64)  # the last round's roles
     for iteration in range(n_iterations):
+        # The body centre across and along the lane (two columns, one weight).
         den = np.bincount(frame_row, wgt, minlength=n_frames)[:, None]
-        num = np.bincount(frame_row, est * wgt, minlength=n_frames)[:, None]
-        centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)[:, 0]
-        lat = -sign * (d_row - np.nan_to_num(centre)[frame_row])
-        num = np.bincount(frame_row, est_f * wgt, minlength=n_frames)[:, None]
-        centre = _adaptive_centre(num / np.maximum(den, 1e-12), den * seen, halves)[:, 0]
-        fwd = fwd_raw - np.nan_to_num(centre)[frame_row]
-        del num, den, centre
+        num = np.column_stack(
+            (
+                np.bincount(frame_row, est * wgt, minlength=n_frames),
+                np.bincount(frame_row, est_f * wgt, minlength=n_frames),
+            )
+        )
+        weight = np.repeat(den * seen, 2, axis=1)
+        centre = np.nan_to_num(_adaptive_centre(num / np.maximum(den, 1e-12), weight, halves))
+        lat = -sign * (d_row - centre[frame_row, 0])
+        fwd = fwd_raw - centre[frame_row, 1]
+        del num, den, centre, weight
         if iteration > 0 and lone_row.any():
             near = _level_between_anchors(
                 frame_row, est, good & (known_row | head), frame_row[lone_row], n_frames
@@ -817,24 +870,31 @@ def _name_participant(
                 readings.append(_turned(lat, fwd, body[frame_row]))
         cost = np.full((n_local, n_roles), np.inf)
         fit = np.full((n_local, n_roles), np.inf)
+        z_term = q_z[:, None] - 2 * template[None, :, 1] * m_z[:, None] + template[None, :, 1] ** 2
         for lat_x, fwd_x in readings:
+            # Per fragment: mean and mean square of both offsets, over all its samples
+            # and over its informed ones (the others zeroed).
+            columns = np.empty((8, rows.size))
+            columns[0], columns[1] = lat_x, fwd_x
+            np.multiply(columns[:2], columns[:2], out=columns[2:4])
+            columns[4:6] = 0.0
+            np.copyto(columns[4:6], columns[:2], where=informed)
+            np.multiply(columns[4:6], columns[:2], out=columns[6:8])
+            sums = per_fragment(columns)
+            del columns
+            moments = (sums[:4] / w, sums[4:] / w_inf_safe)
             cost_x = np.zeros((n_local, n_roles))
             fit_x = np.zeros((n_local, n_roles))
-            for dim, x in enumerate((lat_x, None, fwd_x)):
-                tt = template[None, :, dim]
-                if x is None:
-                    term = q_z[:, None] - 2 * tt * m_z[:, None] + tt**2
-                    cost_x += term
-                    fit_x += term
+            for j, dim in ((0, 0), (-1, 1), (1, 2)):
+                if j < 0:
+                    cost_x += z_term
+                    fit_x += z_term
                     continue
-                m = np.bincount(local, x, minlength=n_local) / w
-                q = np.bincount(local, x * x, minlength=n_local) / w
-                cost_x += q[:, None] - 2 * tt * m[:, None] + tt**2
-                xi = np.where(informed, x, 0.0)
-                m = np.bincount(local, xi, minlength=n_local) / w_inf_safe
-                q = np.bincount(local, xi * x, minlength=n_local) / w_inf_safe
-                del xi
-                fit_x += share * (q[:, None] - 2 * tt * m[:, None] + tt**2)
+                tt = template[None, :, dim]
+                m, q = moments[0][j, :, None], moments[0][2 + j, :, None]
+                cost_x += q - 2 * tt * m + tt**2
+                m, q = moments[1][j, :, None], moments[1][2 + j, :, None]
+                fit_x += share * (q - 2 * tt * m + tt**2)
             cost = np.minimum(cost, np.maximum(cost_x, 0.0))
             fit = np.minimum(fit, np.maximum(fit_x, 0.0))
         del readings
@@ -902,12 +962,11 @@ def _name_participant(
         sel = np.arange(0, rows.size, thin)
         sel = sel[good[sel]]
         roles_here = role_row[sel]
+        offsets = np.column_stack((lat[sel], zr[sel], fwd[sel]))
         for r in range(n_roles):
-            rr = sel[roles_here == r]
-            if rr.size >= 20:
-                template[r, 0] = np.median(lat[rr])
-                template[r, 1] = np.median(zr[rr])
-                template[r, 2] = np.median(fwd[rr])
+            block = offsets[roles_here == r]
+            if block.shape[0] >= 20:
+                template[r] = np.median(block, axis=0)
         if n_roles == 4:
             # By definition R is the outer (more to the right) of the two right-shoulder
             # markers: a template that has them the other way round is relabelled.

@@ -51,3 +51,22 @@ def test_bad_decimals_and_ragged_columns_are_refused() -> None:
     with pytest.raises(InvalidDataError, match="rows"):
         format_rows([int_column(np.zeros(2, np.int64)), int_column(np.zeros(3, np.int64))])
     assert format_rows([]) == b""
+
+
+def test_a_space_separator_writes_the_pedpy_text_rows(rng: np.random.Generator) -> None:
+    """The PedPy text's rows (``%d %d %.6f %.6f %.6f``) come out of the same formatter."""
+    ids = rng.integers(1, 30, 50)
+    frames = rng.integers(0, 100000, 50)
+    xyz = rng.normal(0, 3, (50, 3))
+    text = format_rows(
+        [int_column(ids), int_column(frames)] + [float_column(xyz[:, k]) for k in range(3)],
+        separator=" ",
+    )
+    expected = "".join(
+        f"{i:d} {f:d} {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}\n"
+        for i, f, p in zip(ids, frames, xyz, strict=True)
+    )
+    assert text.decode() == expected
+    for bad in ("", ", ", "\0", "é"):
+        with pytest.raises(InvalidDataError, match="separator"):
+            format_rows([int_column(ids)], separator=bad)

@@ -125,3 +125,25 @@ def test_long_fragments_of_torsos_turning_away_keep_their_names():
             out.append(score_scene(scene, result).right_participant)
     assert np.mean(now) >= 0.985
     assert np.mean(now) - np.mean(before) >= 0.005
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 50])
+def test_window_sums_from_shifted_slices_match_the_window_definition(rng, n):
+    """Moving sums over ``2 half + 1`` frames, cut at both ends, for any half-window
+    (none, shorter than the trial, as long, longer): the shifted slices give exactly the
+    sum over ``[max(i - half, 0), min(i + half + 1, n))``, and a window holding the whole
+    trial gives the overall weighted mean."""
+    values = rng.normal(size=(n, 2))
+    weight = rng.random((n, 2))
+    sums = naming._Windows(values, weight)
+    for half in (0, 1, 3, n - 1, n, n + 5):
+        lo = np.clip(np.arange(n) - half, 0, n)
+        hi = np.clip(np.arange(n) + half + 1, 0, n)
+        expected = np.array([weight[a:b].sum(axis=0) for a, b in zip(lo, hi, strict=True)])
+        np.testing.assert_allclose(naming._window_sum(weight, half), expected, rtol=1e-12)
+        mean, total = sums.mean(half)
+        np.testing.assert_allclose(total, expected, rtol=1e-12)
+        num = np.array([(values * weight)[a:b].sum(axis=0) for a, b in zip(lo, hi, strict=True)])
+        np.testing.assert_allclose(mean, num / expected, rtol=1e-10)
+    overall = (values * weight).sum(axis=0) / weight.sum(axis=0)
+    np.testing.assert_allclose(sums.overall(), np.repeat(overall[None], n, axis=0), rtol=1e-10)
