@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdmocap.errors import ConfigError
-from crowdmocap.reconstruction.orientation import _window_means, rotate_z
+from crowdmocap.reconstruction.orientation import _window_means
 
 FloatArray = NDArray[np.float64]
 
@@ -51,24 +51,33 @@ def measured_twist(
         Root mean square horizontal distance (m) between the turned skeleton and the
         markers, NaN with fewer than two markers.
     """
-    known = np.asarray(np.isfinite(offsets[..., :2]).all(axis=-1), dtype=bool)
-    measured = np.asarray(np.isfinite(positions[..., :2]).all(axis=-1), dtype=bool)
-    seen = measured & np.isfinite(alpha)[..., None] & known[None]
+    known = np.isfinite(offsets[..., :2]).all(axis=-1)
+    oriented = np.isfinite(alpha)
+    seen = np.isfinite(positions[..., :2]).all(axis=-1) & oriented[..., None] & known[None]
     count = seen.sum(axis=2)
-    model = rotate_z(np.where(np.isfinite(alpha), alpha, 0.0)[..., None], offsets[None])[..., :2]
-    data = np.where(seen[..., None], positions[..., :2], 0.0)
-    model = np.where(seen[..., None], model, 0.0)
-    many = np.maximum(count, 1)[..., None, None]
-    a = np.where(seen[..., None], model - model.sum(axis=2, keepdims=True) / many, 0.0)
-    b = np.where(seen[..., None], data - data.sum(axis=2, keepdims=True) / many, 0.0)
-    cross = (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]).sum(axis=2)
-    dot = (a * b).sum(axis=(2, 3))
-    angle = np.where(count >= 2, np.arctan2(cross, dot), 0.0)
-    leverage = np.where(count >= 2, (a**2).sum(axis=(2, 3)), 0.0)
+    many = np.maximum(count, 1)[..., None]
+    turn = np.where(oriented, alpha, 0.0)[..., None]
+    cos, sin = np.cos(turn), np.sin(turn)
+    ox, oy = offsets[None, ..., 0], offsets[None, ..., 1]
+    # The skeleton turned by alpha (a) and the markers (b), each centred on the mean of
+    # the markers seen; 0 where a marker is not seen. One array per axis.
+    centred = []
+    for x in (cos * ox - sin * oy, sin * ox + cos * oy, positions[..., 0], positions[..., 1]):
+        x = np.where(seen, x, 0.0)
+        x -= x.sum(axis=2, keepdims=True) / many
+        x[~seen] = 0.0
+        centred.append(x)
+    ax, ay, bx, by = centred
+    cross = (ax * by - ay * bx).sum(axis=2)
+    dot = (ax * bx + ay * by).sum(axis=2)
+    two = count >= 2
+    angle = np.where(two, np.arctan2(cross, dot), 0.0)
+    leverage = np.where(two, (ax * ax + ay * ay).sum(axis=2), 0.0)
     # |b - R a|^2 summed over the markers, R the turn by ``angle``.
-    miss = leverage + (b**2).sum(axis=(2, 3)) - 2.0 * (np.cos(angle) * dot + np.sin(angle) * cross)
+    miss = leverage + (bx * bx + by * by).sum(axis=2)
+    miss -= 2.0 * (np.cos(angle) * dot + np.sin(angle) * cross)
     rms = np.sqrt(np.maximum(miss, 0.0) / np.maximum(count, 1))
-    residual = np.where(count >= 2, rms, np.nan)
+    residual = np.where(two, rms, np.nan)
     return angle, leverage, residual
 
 
