@@ -51,7 +51,7 @@ def measured_twist(
         Root mean square horizontal distance (m) between the turned skeleton and the
         markers, NaN with fewer than two markers.
     """
-    known = np.isfinite(offsets[..., :2]).all(axis=-1)
+    known = np.asarray(np.isfinite(offsets[..., :2]).all(axis=-1), dtype=bool)
     oriented = np.isfinite(alpha)
     seen = np.isfinite(positions[..., :2]).all(axis=-1) & oriented[..., None] & known[None]
     count = seen.sum(axis=2)
