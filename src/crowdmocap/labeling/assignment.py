@@ -60,6 +60,58 @@ class ParticipantTracks:
         return int(self.s.shape[1])
 
 
+#: Farthest (m, along and across the lane) a group seen at the same time as the
+#: participant's leading group may sit from it and still count in the centre.
+OVERLAP_TOLERANCE_M = 0.3
+
+
+def _joined_centre(
+    blocks: list[tuple[int, int, FloatArray, FloatArray, IntArray]],
+    n_frames: int,
+    tolerance_m: float,
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """One centre from a participant's group tracks ``(start, stop, s, d, count)``.
+
+    On each frame the group showing the most markers leads (frames a group only holds
+    across a short loss count as half a marker); the groups within ``tolerance_m`` of it
+    along and across the lane count by their markers, the others not at all: a
+    neighbour's marker or a ghost linked into the chain for a moment does not drag the
+    centre away from the body that the chain's main group shows. A frame seen by one
+    group takes that group's centre as it is.
+
+    Returns the centre ``s`` and ``d`` (NaN where no group is seen) and the frames seen.
+    """
+    lead = np.zeros(n_frames)
+    lead_s = np.full(n_frames, np.nan)
+    lead_d = np.full(n_frames, np.nan)
+    n_seen = np.zeros(n_frames, dtype=np.int64)
+    for f0, f1, s, d, count in blocks:
+        w = np.where(count > 0, count, 0.5)
+        better = w > lead[f0:f1]
+        lead[f0:f1] = np.where(better, w, lead[f0:f1])
+        lead_s[f0:f1] = np.where(better, s, lead_s[f0:f1])
+        lead_d[f0:f1] = np.where(better, d, lead_d[f0:f1])
+        n_seen[f0:f1] += 1
+    seen = n_seen > 0
+    if not np.any(n_seen > 1):
+        return lead_s, lead_d, seen
+    total = np.zeros(n_frames)
+    total_d = np.zeros(n_frames)
+    weight = np.zeros(n_frames)
+    for f0, f1, s, d, count in blocks:
+        near = (np.abs(s - lead_s[f0:f1]) <= tolerance_m) & (
+            np.abs(d - lead_d[f0:f1]) <= tolerance_m
+        )
+        w = np.where(near, np.where(count > 0, count, 0.5), 0.0)
+        total[f0:f1] += w * s
+        total_d[f0:f1] += w * d
+        weight[f0:f1] += w
+    shared = n_seen > 1
+    s_out = np.where(shared, total / np.maximum(weight, 1e-12), lead_s)
+    d_out = np.where(shared, total_d / np.maximum(weight, 1e-12), lead_d)
+    return s_out, d_out, seen
+
+
 def build_participant_tracks(
     tracks: GroupTracks,
     members: list[IntArray],
@@ -68,12 +120,15 @@ def build_participant_tracks(
     n_frames: int,
     *,
     extrapolate_s: float | None = None,
+    overlap_tolerance_m: float = OVERLAP_TOLERANCE_M,
 ) -> ParticipantTracks:
     """Join the tracks of each participant (``members[p]``) into one centre track.
 
-    Gaps are bridged along the crowd's flow from both ends; before the first and after
-    the last measured frame the centre follows the flow for ``extrapolate_s`` seconds
-    (None: to the ends of the trial).
+    Where several of a participant's groups are seen at once (parallel groups of one
+    body, or a stray group linked into the chain for a moment) see
+    :func:`_joined_centre`. Gaps are bridged along the crowd's flow from both ends;
+    before the first and after the last measured frame the centre follows the flow for
+    ``extrapolate_s`` seconds (None: to the ends of the trial).
     """
     period = tracks.period
     n_p = len(members)
@@ -82,9 +137,7 @@ def build_participant_tracks(
     measured = np.zeros((n_frames, n_p), dtype=bool)
     for p, groups in enumerate(members):
         groups = groups[np.argsort(tracks.start[groups], kind="stable")]
-        total = np.zeros(n_frames)
-        total_d = np.zeros(n_frames)
-        weight = np.zeros(n_frames)
+        blocks = []
         last_frame = -1
         last_s = 0.0
         for g in groups.tolist():
@@ -95,16 +148,12 @@ def build_participant_tracks(
                 if f0 > last_frame:
                     pred = flow.advect_one(last_s, last_frame / frame_rate, f0 / frame_rate)
                 s += np.round((pred - s[0]) / period) * period
-            total[f0:f1] += s
-            total_d[f0:f1] += tracks.d[tracks.block(g)]
-            weight[f0:f1] += 1
+            blocks.append((f0, f1, s, tracks.d[tracks.block(g)], tracks.count[tracks.block(g)]))
             if f1 - 1 >= last_frame:
                 last_frame, last_s = f1 - 1, float(s[-1])
-        seen = weight > 0
-        if not seen.any():
+        if not blocks:
             continue
-        s_p = np.where(seen, total / np.maximum(weight, 1), np.nan)
-        d_p = np.where(seen, total_d / np.maximum(weight, 1), np.nan)
+        s_p, d_p, seen = _joined_centre(blocks, n_frames, overlap_tolerance_m)
         frames = np.flatnonzero(seen)
         # Bridge gaps from both ends along the flow, blended linearly.
         jumps = np.flatnonzero(np.diff(frames) > 1)

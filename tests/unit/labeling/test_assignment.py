@@ -14,6 +14,7 @@ from crowdmocap.labeling.assignment import (
     ParticipantTracks,
     absorb_leftovers,
     assign_fragments,
+    build_participant_tracks,
 )
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import build_flow_field, build_group_tracks
@@ -260,3 +261,33 @@ def test_a_leftover_chain_no_one_takes_whole_is_given_group_by_group():
     whole, merges = absorb_leftovers(tracks, members, [np.array([1, 2])], flow, 120.0, n)
     assert sorted(whole[0].tolist()) == [0, 1]
     assert [(k, p, g.tolist()) for k, p, _, _, g in merges] == [(0, 0, [1])]
+
+
+def test_a_stray_group_in_a_chain_does_not_drag_the_centre():
+    """A walker's four markers form group 0 over 5 s. Its chain also holds, for 0.7 s,
+    a lone marker of the neighbour 0.9 m ahead (group 1, linked into the chain by
+    mistake). Averaged with the walker's group, it put the centre 0.45 m ahead and the
+    walker's own markers then seemed too far to be its own. The group showing the most
+    markers leads: the centre stays on the body. A second group of the same body (its
+    head, seen apart from the shoulders, 5 cm away) still counts, by its markers."""
+    n = 600
+    s = 1.0 + 0.8 * np.arange(n) / 120
+    dense = np.full((n, 6, 3), np.nan)
+    for k, (ds, dd) in enumerate([(0.0, -0.18), (0.02, 0.16), (-0.02, 0.08), (0.0, 0.0)]):
+        dense[:, k, :2] = LANE.from_lane(s + ds, np.full(n, dd))
+    dense[:, :4, 2] = 1.4
+    dense[200:284, 4, :2] = LANE.from_lane(s[200:284] + 0.9, np.zeros(84))
+    dense[200:284, 4, 2] = 1.4
+    dense[400:500, 5, :2] = LANE.from_lane(s[400:500] + 0.05, np.zeros(100))
+    dense[400:500, 5, 2] = 1.7
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(6)], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    tracks = build_group_tracks(cap, table, np.array([0, 0, 0, 0, 1, 2]), 3)
+    flow = build_flow_field(table, np.arange(table.frame.size), 120.0, n)
+    ptracks = build_participant_tracks(tracks, [np.array([0, 1, 2])], flow, 120.0, n)
+    body = np.mean([0.0, 0.02, -0.02, 0.0])
+    ahead = np.abs(ptracks.s[:, 0] - (s + body))
+    assert ahead[200:284].max() < 1e-9
+    # The head's group (one marker, 5 cm ahead) counts as one marker of five.
+    np.testing.assert_allclose(ptracks.s[400:500, 0], s[400:500] + (4 * body + 0.05) / 5)
+    assert ptracks.measured[:, 0].all()
