@@ -192,7 +192,10 @@ class LabelingOptions:
         took for a point standing still (on an independent dense oval, about 1,200
         samples of true markers were dropped so).
     assign_rigid_range_m, assign_rigid_min_travel_m
-        See above.
+        See above. In a jam a body turning slowly about a shoulder moves its other
+        markers by a few centimetres only: 0.04 m of travel (it was 0.08 m) keeps
+        that shoulder (on the trials of an independent generator, up to 0.12 point
+        more samples to the right participant, no more ghosts taken).
     """
 
     ghost_rule: str = "comotion"
@@ -259,7 +262,7 @@ class LabelingOptions:
     parallel_max_crowded_share: float = 0.02
     assign_still_ratio: float = 0.5
     assign_rigid_range_m: float = 0.03
-    assign_rigid_min_travel_m: float = 0.08
+    assign_rigid_min_travel_m: float = 0.04
 
     def __post_init__(self) -> None:
         if self.ghost_rule not in GHOST_RULES:

@@ -291,3 +291,49 @@ def test_a_stray_group_in_a_chain_does_not_drag_the_centre():
     # The head's group (one marker, 5 cm ahead) counts as one marker of five.
     np.testing.assert_allclose(ptracks.s[400:500, 0], s[400:500] + (4 * body + 0.05) / 5)
     assert ptracks.measured[:, 0].all()
+
+
+def test_a_slow_turn_about_a_shoulder_in_a_jam_keeps_the_shoulder():
+    """In a jam a walker turns 9 degrees in 0.5 s about its left shoulder: the right
+    shoulder moves 6 cm, the head 3 cm, the left shoulder not at all, while the measured
+    centre (markers seen coming and going) moves 7 cm along the lane. The left shoulder
+    looks like a point the walker passes, but it keeps its distances to the two markers
+    seen with it while one of them moves 4 cm or more: a rigid body, the walker's (the
+    former 8 cm of travel took it for a still point). A static point 0.1 m ahead of a
+    walker creeping 6 cm past it, grouped with its markers, changes its distances to
+    them: it stays nobody's."""
+    n = 60
+    phi = np.radians(np.linspace(0.0, 9.0, n))
+    s_left, d_left = np.full(n, 1.0), np.full(n, 0.2)
+    s_right, d_right = 1.0 + 0.4 * np.sin(phi), 0.2 - 0.4 * np.cos(phi)
+    dense = np.full((n, 3, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(s_left, d_left)
+    dense[:, 1, :2] = LANE.from_lane(s_right, d_right)
+    dense[:, 2, :2] = LANE.from_lane((s_left + s_right) / 2, (d_left + d_right) / 2)
+    dense[:, :2, 2] = 1.4
+    dense[:, 2, 2] = 1.65
+    centre_s = 1.0 + np.linspace(0.0, 0.07, n)
+    ptracks = ParticipantTracks(
+        centre_s[:, None], np.zeros((n, 1)), np.ones((n, 1), bool), LANE.length
+    )
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    owner = group = np.zeros(3, dtype=np.int64)
+    for travel, expected in ((0.04, 0), (0.08, -1)):
+        options = LabelingOptions(assign_rigid_min_travel_m=travel)
+        result = assign_fragments(cap, table, ptracks, options, owner=owner, group=group)
+        assert result.participant[0] == expected, travel
+    assert LabelingOptions().assign_rigid_min_travel_m == 0.04
+
+    s = 1.0 + 0.12 * np.arange(n) / 120
+    dense = np.full((n, 3, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(np.full(n, s[n // 2] + 0.1), np.zeros(n))
+    dense[:, 1, :2] = LANE.from_lane(s - 0.02, np.full(n, 0.17))
+    dense[:, 2, :2] = LANE.from_lane(s, np.zeros(n))
+    dense[..., 2] = 1.4
+    dense[:, 2, 2] = 1.65
+    ptracks = ParticipantTracks(s[:, None], np.zeros((n, 1)), np.ones((n, 1), bool), LANE.length)
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    passed = assign_fragments(cap, table, ptracks, LabelingOptions(), owner=owner, group=group)
+    assert passed.participant.tolist() == [-1, 0, 0]
