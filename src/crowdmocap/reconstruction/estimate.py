@@ -393,9 +393,13 @@ def _estimate_default(
         skeleton = _skeleton_paper(positions, marker_set.markers)
     twisted = 0
     if options.twist_threshold_deg > 0:
+        names = tuple(marker_set.markers)
         alpha, twisted = twist_corrected(
             alpha, positions, skeleton.offsets, frame_rate=fr,
             threshold=np.radians(options.twist_threshold_deg),
+            interchangeable=(
+                (names.index("R"), names.index("N")) if {"R", "N"} <= set(names) else None
+            ),
         )  # fmt: skip
     centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
     if options.outlier_tolerance > 0:

@@ -23,12 +23,19 @@ __all__ = ["measured_twist", "twist_corrected"]
 
 
 def measured_twist(
-    positions: FloatArray, alpha: FloatArray, offsets: FloatArray
+    positions: FloatArray,
+    alpha: FloatArray,
+    offsets: FloatArray,
+    *,
+    interchangeable: tuple[int, int] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Turn about z that best maps the skeleton in the ``alpha`` frame onto the markers.
 
     A two-dimensional Procrustes fit per participant-frame over the markers seen:
-    both sets are centred on their mean, the angle maximises their agreement.
+    both sets are centred on their mean, the angle maximises their agreement. With
+    ``interchangeable`` (two marker indices, R and N), each frame is fitted with the
+    two markers' offsets as given and exchanged, and keeps the better fit: the
+    labeling may swap R and N, and a swapped pair 6-8 cm apart spoils the fit.
 
     Parameters
     ----------
@@ -51,6 +58,25 @@ def measured_twist(
         Root mean square horizontal distance (m) between the turned skeleton and the
         markers, NaN with fewer than two markers.
     """
+    fit = _procrustes(positions, alpha, offsets)
+    if interchangeable is None:
+        return fit
+    a, b = interchangeable
+    swapped = offsets.copy()
+    swapped[:, [a, b]] = offsets[:, [b, a]]
+    other = _procrustes(positions, alpha, swapped)
+    better = other[2] < fit[2]  # NaN compares False: the given names stay
+    return (
+        np.where(better, other[0], fit[0]),
+        np.where(better, other[1], fit[1]),
+        np.where(better, other[2], fit[2]),
+    )
+
+
+def _procrustes(
+    positions: FloatArray, alpha: FloatArray, offsets: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`measured_twist` with the markers' names as given."""
     known = np.asarray(np.isfinite(offsets[..., :2]).all(axis=-1), dtype=bool)
     oriented = np.isfinite(alpha)
     seen = np.isfinite(positions[..., :2]).all(axis=-1) & oriented[..., None] & known[None]
@@ -93,6 +119,7 @@ def twist_corrected(
     min_leverage: float = 0.02,
     max_residual: float = 0.02,
     max_twist: float = np.radians(60.0),
+    interchangeable: tuple[int, int] | None = None,
 ) -> tuple[FloatArray, int]:
     """Add the torso twist to ``alpha`` where it is large and the markers fit it well.
 
@@ -131,6 +158,9 @@ def twist_corrected(
         Largest twist (radians) a frame may measure: more is a shoulder named on the
         wrong side (``L`` for ``R``, which two markers alone fit as well as a turn),
         not a torso turned while walking. Under pi.
+    interchangeable
+        Two marker indices (R and N) whose names the labeling may swap; see
+        :func:`measured_twist`.
 
     Returns
     -------
@@ -144,7 +174,9 @@ def twist_corrected(
             f"Expected threshold > 0 and finite, but got {threshold!r}.",
             hint="pass a twist in radians, e.g. numpy.radians(12.0)",
         )
-    angle, leverage, residual = measured_twist(positions, alpha, offsets)
+    angle, leverage, residual = measured_twist(
+        positions, alpha, offsets, interchangeable=interchangeable
+    )
     fits = (leverage >= min_leverage) & (residual <= max_residual) & (np.abs(angle) <= max_twist)
     weight = np.where(fits, leverage, 0.0)
     total, (cos_sum, sin_sum) = _window_means(

@@ -38,6 +38,24 @@ def test_measured_twist_is_the_turn_of_the_markers_seen():
     assert np.isnan(residual[3, 0])
 
 
+def test_r_and_n_named_the_other_way_round_still_measure_the_twist():
+    """The labeling may swap R and N (6-8 cm apart): with H and L seen and R's marker
+    named N, the skeleton fits 3.4 cm off and reads 35 degrees (the twist refuses such a
+    frame: its misfit is over 2 cm);
+    told that R and N are interchangeable, the fit takes the exchanged names and reads
+    the 40-degree turn exactly. Where the names are right, nothing changes."""
+    markers, alpha = _body(np.full(20, 40.0))
+    markers[:10, 0] = markers[:10, 0][:, [0, 1, 3, 2]]  # R's marker named N, and N's R
+    markers[:10, 0, 2] = np.nan  # ... and the one named R hidden
+    plain, _, plain_residual = measured_twist(markers, alpha, OFFSETS[None])
+    angle, _, residual = measured_twist(markers, alpha, OFFSETS[None], interchangeable=(2, 3))
+    assert np.abs(np.degrees(plain[:10]) - 40.0).min() > 1.0
+    assert plain_residual[:10].min() > 0.02
+    np.testing.assert_allclose(np.degrees(angle), 40.0, atol=1e-9)
+    np.testing.assert_allclose(residual, 0.0, atol=1e-9)
+    np.testing.assert_array_equal(angle[10:], plain[10:])
+
+
 def test_a_marker_without_skeleton_offset_is_left_out():
     """An offset the skeleton does not know (NaN) neither measures nor spoils the twist."""
     markers, alpha = _body(np.full(50, 30.0))
