@@ -901,6 +901,18 @@ def _name_participant(
         cost = _pooled_cost(cost, fit, w, w_inf, chain)
         # Even alone, a fragment far from every role (all frames counted) is no marker.
         fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)
+        # A fragment of a chain that fits one role well as a whole (pooled cost under
+        # the limit) keeps that role while its own samples stay within
+        # ``name_chain_misfit_factor`` times the limit of it.
+        pooled_role = np.argmin(cost, axis=1)
+        pooled = cost[np.arange(n_local), pooled_role]
+        own_fit = fit[np.arange(n_local), pooled_role]
+        by_chain = (
+            (np.bincount(chain, minlength=n_local)[chain] >= 2)
+            & (pooled < limit)
+            & (own_fit < options.name_chain_misfit_factor**2 * limit)
+        )
+        fit[by_chain, pooled_role[by_chain]] = np.minimum(own_fit, pooled)[by_chain]
         cost[lone_chain] += 2.0 * lone_sd2[lone_chain, None] * lone_log_odds
         marker[:] = -1
         conflict[:] = False

@@ -129,6 +129,11 @@ class LabelingOptions:
         The misfit across and along the lane counts only the frames where another
         marker of the participant is seen; over all frames a fragment farther than
         ``name_max_misfit_m`` times this factor from every role is a ghost too.
+    name_chain_misfit_factor
+        A fragment in a chain of continuations (one marker lost and found again) whose
+        pooled evidence fits a role within the misfit limit keeps that role while its
+        own misfit stays under this factor times the limit (a body turned for a
+        moment moves one piece of the chain off the template, not the chain).
     name_centre_window_s, name_centre_long_window_s
         Half-windows (seconds) over which a participant's body centre is averaged when
         naming markers: the short one where enough markers are seen, else the long one.
@@ -238,6 +243,7 @@ class LabelingOptions:
     name_long_fragment_s: float = 0.5
     name_long_misfit_factor: float = 1.25
     name_alone_misfit_factor: float = 2.0
+    name_chain_misfit_factor: float = 2.0
     name_centre_window_s: float = 0.5
     name_centre_long_window_s: float = 1.5
     name_continuity_gap_s: float = 0.25
@@ -279,6 +285,10 @@ class LabelingOptions:
             raise ConfigError(f"Expected max_markers >= 1, but got {self.max_markers}.")
         positive = (
             "ghost_min_duration_s",
+            "name_max_misfit_m",
+            "name_long_misfit_factor",
+            "name_alone_misfit_factor",
+            "name_chain_misfit_factor",
             "group_mean_distance_m",
             "group_max_distance_m",
             "group_sample_rate_hz",

@@ -410,6 +410,8 @@ def test_lone_left_shoulder_after_hiding_is_named_l(options: dict[str, float]):
         ({"name_reappear_gap_s": 0.0}, "name_reappear_gap_s > 0"),
         ({"name_reappear_lateral_m": -0.1}, "name_reappear_lateral_m > 0"),
         ({"name_lone_level_sd_m": -0.01}, "name_lone_level_sd_m >= 0"),
+        ({"name_chain_misfit_factor": 0.0}, "name_chain_misfit_factor > 0"),
+        ({"name_max_misfit_m": float("nan")}, "name_max_misfit_m > 0"),
     ],
 )
 def test_continuity_options_are_validated(changes: dict[str, float], match: str) -> None:

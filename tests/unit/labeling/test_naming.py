@@ -147,3 +147,27 @@ def test_window_sums_from_shifted_slices_match_the_window_definition(rng, n):
         np.testing.assert_allclose(mean, num / expected, rtol=1e-10)
     overall = (values * weight).sum(axis=0) / weight.sum(axis=0)
     np.testing.assert_allclose(sums.overall(), np.repeat(overall[None], n, axis=0), rtol=1e-10)
+
+
+def test_a_chain_that_fits_a_role_keeps_the_pieces_a_turn_moves_off_it():
+    """Each of six walkers turns its torso once, up to 70 degrees and back over 3 s, at
+    its own time (30 % loss in short bursts: a marker is a chain of many fragments).
+    Mid-turn, a fragment of a chain can sit more than the misfit limit from its role,
+    while the chain as a whole fits it: it keeps the chain's role up to twice the limit
+    (``name_chain_misfit_factor``). At 1.0 (the former rule) those pieces were ghosts:
+    three scenes, 96.6 against 95.6 % right participant on average."""
+    former = LabelingOptions(name_chain_misfit_factor=1.0)
+    now, before = [], []
+    for seed in (1, 2, 3):
+        rng = np.random.default_rng(seed)
+        s, d = single_file(6, 10.0, rng=rng)
+        t = np.arange(s.shape[0])[:, None] / 120.0
+        start = rng.uniform(1.0, 8.0, 6)[None, :]
+        x = np.clip((t - start) / 3.0, 0.0, 1.0)
+        turn = np.radians(70.0) * np.sin(np.pi * x) * ((t >= start) & (t <= start + 3.0))
+        scene = make_scene(s, d, rng=rng, loss=0.3, tau_s=0.1, turn=turn)
+        for options, out in ((LabelingOptions(), now), (former, before)):
+            result = label_capture(scene.capture, LANE, n_participants=6, options=options)
+            out.append(score_scene(scene, result).right_participant)
+    assert all(a > b for a, b in zip(now, before, strict=True))
+    assert np.mean(now) - np.mean(before) >= 0.005
