@@ -22,6 +22,10 @@ FloatArray = NDArray[np.float64]
 __all__ = ["measured_twist", "twist_corrected"]
 
 
+#: Misfit (m) over which a frame is fitted again with R and N exchanged.
+SWAP_TRIAL_RESIDUAL_M = 0.01
+
+
 def measured_twist(
     positions: FloatArray,
     alpha: FloatArray,
@@ -33,9 +37,10 @@ def measured_twist(
 
     A two-dimensional Procrustes fit per participant-frame over the markers seen:
     both sets are centred on their mean, the angle maximises their agreement. With
-    ``interchangeable`` (two marker indices, R and N), each frame is fitted with the
-    two markers' offsets as given and exchanged, and keeps the better fit: the
-    labeling may swap R and N, and a swapped pair 6-8 cm apart spoils the fit.
+    ``interchangeable`` (two marker indices, R and N), a frame that fits worse than
+    :data:`SWAP_TRIAL_RESIDUAL_M` with one of them seen is fitted again with the two
+    markers' offsets exchanged, and keeps the better fit: the labeling may swap R
+    and N, and a swapped pair 6-8 cm apart spoils the fit.
 
     Parameters
     ----------
@@ -58,19 +63,23 @@ def measured_twist(
         Root mean square horizontal distance (m) between the turned skeleton and the
         markers, NaN with fewer than two markers.
     """
-    fit = _procrustes(positions, alpha, offsets)
+    angle, leverage, residual = _procrustes(positions, alpha, offsets)
     if interchangeable is None:
-        return fit
+        return angle, leverage, residual
     a, b = interchangeable
+    # Only frames that fit poorly (over 1 cm) and show R or N are tried the other way.
+    seen = np.isfinite(positions[..., [a, b], 0]).any(axis=-1)
+    poor = seen & (residual > SWAP_TRIAL_RESIDUAL_M)
+    frames = np.flatnonzero(poor.any(axis=1))
+    if frames.size == 0:
+        return angle, leverage, residual
     swapped = offsets.copy()
     swapped[:, [a, b]] = offsets[:, [b, a]]
-    other = _procrustes(positions, alpha, swapped)
-    better = other[2] < fit[2]  # NaN compares False: the given names stay
-    return (
-        np.where(better, other[0], fit[0]),
-        np.where(better, other[1], fit[1]),
-        np.where(better, other[2], fit[2]),
-    )
+    other = _procrustes(positions[frames], alpha[frames], swapped)
+    better = poor[frames] & (other[2] < residual[frames])
+    for mine, theirs in zip((angle, leverage, residual), other, strict=True):
+        mine[frames] = np.where(better, theirs, mine[frames])
+    return angle, leverage, residual
 
 
 def _procrustes(
