@@ -151,9 +151,9 @@ def build_participant_tracks(
             blocks.append((f0, f1, s, tracks.d[tracks.block(g)], tracks.count[tracks.block(g)]))
             if f1 - 1 >= last_frame:
                 last_frame, last_s = f1 - 1, float(s[-1])
-        if not blocks:
-            continue
         s_p, d_p, seen = _joined_centre(blocks, n_frames, overlap_tolerance_m)
+        if not seen.any():
+            continue
         frames = np.flatnonzero(seen)
         # Bridge gaps from both ends along the flow, blended linearly.
         jumps = np.flatnonzero(np.diff(frames) > 1)

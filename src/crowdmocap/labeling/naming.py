@@ -882,19 +882,16 @@ def _name_participant(
             np.multiply(columns[4:6], columns[:2], out=columns[6:8])
             sums = per_fragment(columns)
             del columns
-            moments = (sums[:4] / w, sums[4:] / w_inf_safe)
-            cost_x = np.zeros((n_local, n_roles))
-            fit_x = np.zeros((n_local, n_roles))
-            for j, dim in ((0, 0), (-1, 1), (1, 2)):
-                if j < 0:
-                    cost_x += z_term
-                    fit_x += z_term
-                    continue
+            every, seen_with = sums[:4] / w, sums[4:] / w_inf_safe
+
+            def square(moments: FloatArray, j: int, dim: int) -> FloatArray:
+                """Mean squared distance of offset ``j`` (0 lat, 1 fwd) to each role's."""
                 tt = template[None, :, dim]
-                m, q = moments[0][j, :, None], moments[0][2 + j, :, None]
-                cost_x += q - 2 * tt * m + tt**2
-                m, q = moments[1][j, :, None], moments[1][2 + j, :, None]
-                fit_x += share * (q - 2 * tt * m + tt**2)
+                return moments[2 + j, :, None] - 2 * tt * moments[j, :, None] + tt**2
+
+            # Across the lane, in height, along it.
+            cost_x = square(every, 0, 0) + z_term + square(every, 1, 2)
+            fit_x = share * square(seen_with, 0, 0) + z_term + share * square(seen_with, 1, 2)
             cost = np.minimum(cost, np.maximum(cost_x, 0.0))
             fit = np.minimum(fit, np.maximum(fit_x, 0.0))
         del readings

@@ -200,7 +200,8 @@ class LabelingOptions:
         See above. In a jam a body turning slowly about a shoulder moves its other
         markers by a few centimetres only: 0.04 m of travel (it was 0.08 m) keeps
         that shoulder (on the trials of an independent generator, up to 0.12 point
-        more samples to the right participant, no more ghosts taken).
+        more samples to the right participant and no more ghosts taken; on two of
+        the project's acceptance trials 0.1-0.2 point more ghosts taken).
     """
 
     ghost_rule: str = "comotion"
