@@ -5,9 +5,11 @@ the millions of rows of a long crowd trial. Here each column is rendered into a
 fixed-width matrix of ASCII (UTF-8) bytes, padded with NUL bytes (leading zeros, short
 names and empty cells); the matrices are joined side by side and the padding is
 dropped in one step, which leaves variable-width fields without any Python loop over
-rows. Floats use fixed-point notation with a given number of decimals (like ``%.6f``:
-the binary value times ``10**decimals`` rounded half to even); non-finite floats are
-empty cells.
+rows. Floats use fixed-point notation with a given number of decimals, as ``%.6f``
+would write them except at exact ties and for negative zero: the value is multiplied by
+``10**decimals`` in floating point and that product rounded half to even (``%.6f``
+rounds the exact binary value), and values that round to zero have no sign; non-finite
+floats are empty cells.
 """
 
 from __future__ import annotations

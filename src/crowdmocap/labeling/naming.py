@@ -899,8 +899,8 @@ def _name_participant(
         # Even alone, a fragment far from every role (all frames counted) is no marker.
         fit = np.where(cost.min(axis=1, keepdims=True) >= alone_limit, np.inf, fit)
         # A fragment of a chain that fits one role well as a whole (pooled cost under
-        # the limit) keeps that role while its own samples stay within
-        # ``name_chain_misfit_factor`` times the limit of it.
+        # the limit) is no misfit while its own samples stay within
+        # ``name_chain_misfit_factor`` times the limit of that role.
         pooled_role = np.argmin(cost, axis=1)
         pooled = cost[np.arange(n_local), pooled_role]
         own_fit = fit[np.arange(n_local), pooled_role]

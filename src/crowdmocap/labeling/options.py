@@ -131,9 +131,10 @@ class LabelingOptions:
         ``name_max_misfit_m`` times this factor from every role is a ghost too.
     name_chain_misfit_factor
         A fragment in a chain of continuations (one marker lost and found again) whose
-        pooled evidence fits a role within the misfit limit keeps that role while its
-        own misfit stays under this factor times the limit (a body turned for a
-        moment moves one piece of the chain off the template, not the chain).
+        pooled evidence fits a role within the misfit limit is not refused as a misfit
+        while its own misfit from that role stays under this factor times the limit (a
+        body turned for a moment moves one piece of the chain off the template, not
+        the chain). Its role is then chosen by cost, as any other fragment's.
     name_centre_window_s, name_centre_long_window_s
         Half-windows (seconds) over which a participant's body centre is averaged when
         naming markers: the short one where enough markers are seen, else the long one.

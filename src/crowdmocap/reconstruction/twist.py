@@ -37,10 +37,10 @@ def measured_twist(
 
     A two-dimensional Procrustes fit per participant-frame over the markers seen:
     both sets are centred on their mean, the angle maximises their agreement. With
-    ``interchangeable`` (two marker indices, R and N), a frame that fits worse than
-    :data:`SWAP_TRIAL_RESIDUAL_M` with one of them seen is fitted again with the two
-    markers' offsets exchanged, and keeps the better fit: the labeling may swap R
-    and N, and a swapped pair 6-8 cm apart spoils the fit.
+    ``interchangeable`` (two marker indices, R and N), a frame of three markers or more,
+    one of them R or N, that fits worse than :data:`SWAP_TRIAL_RESIDUAL_M` is fitted
+    again with the two markers' offsets exchanged, and keeps the better fit: the
+    labeling may swap R and N, and a swapped pair 6-8 cm apart spoils the fit.
 
     Parameters
     ----------
@@ -67,14 +67,16 @@ def measured_twist(
     if interchangeable is None:
         return angle, leverage, residual
     a, b = interchangeable
-    # Only frames that fit poorly (over 1 cm) and show R or N are tried the other way.
-    seen = np.isfinite(positions[..., [a, b], 0]).any(axis=-1)
+    # Only frames that fit poorly (over 1 cm) and show R or N among three markers or
+    # more are tried the other way: two markers fit either name by their distance alone.
+    shown = np.isfinite(positions[..., 0])
+    seen = shown[..., [a, b]].any(axis=-1) & (shown.sum(axis=-1) >= 3)
     poor = seen & (residual > SWAP_TRIAL_RESIDUAL_M)
     frames = np.flatnonzero(poor.any(axis=1))
     if frames.size == 0:
         return angle, leverage, residual
     swapped = offsets.copy()
-    swapped[:, [a, b]] = offsets[:, [b, a]]
+    swapped[..., [a, b], :] = offsets[..., [b, a], :]
     other = _procrustes(positions[frames], alpha[frames], swapped)
     better = poor[frames] & (other[2] < residual[frames])
     for mine, theirs in zip((angle, leverage, residual), other, strict=True):

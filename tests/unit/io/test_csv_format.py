@@ -54,7 +54,9 @@ def test_bad_decimals_and_ragged_columns_are_refused() -> None:
 
 
 def test_a_space_separator_writes_the_pedpy_text_rows(rng: np.random.Generator) -> None:
-    """The PedPy text's rows (``%d %d %.6f %.6f %.6f``) come out of the same formatter."""
+    """The PedPy text's rows come out of the same formatter, as ``%d %d %.6f %.6f %.6f``
+    would write them for such values (the formatter writes no negative zero, and rounds
+    the scaled value: an exact tie such as 2.5e-6 may round the other way)."""
     ids = rng.integers(1, 30, 50)
     frames = rng.integers(0, 100000, 50)
     xyz = rng.normal(0, 3, (50, 3))

@@ -56,6 +56,21 @@ def test_r_and_n_named_the_other_way_round_still_measure_the_twist():
     np.testing.assert_array_equal(angle[10:], plain[10:])
 
 
+def test_two_markers_are_not_fitted_with_r_and_n_exchanged():
+    """With L and R alone (R's marker 5 cm inward), the exchanged names would fit by the
+    L-N distance alone and read a wrong turn at under 1 cm misfit: two markers are never
+    tried the other way, and the poor fit stays poor (refused by the twist)."""
+    markers, alpha = _body(np.full(5, 20.0))
+    markers[:, 0, [0, 3]] = np.nan
+    across = markers[:, 0, 1] - markers[:, 0, 2]  # from R to L
+    markers[:, 0, 2] += 0.05 * across / np.linalg.norm(across, axis=-1, keepdims=True)
+    plain = measured_twist(markers, alpha, OFFSETS[None])
+    tolerant = measured_twist(markers, alpha, OFFSETS[None], interchangeable=(2, 3))
+    for a, b in zip(plain, tolerant, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert plain[2].min() > 0.02
+
+
 def test_a_marker_without_skeleton_offset_is_left_out():
     """An offset the skeleton does not know (NaN) neither measures nor spoils the twist."""
     markers, alpha = _body(np.full(50, 30.0))
