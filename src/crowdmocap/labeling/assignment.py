@@ -85,8 +85,8 @@ def _joined_centre(
     lead_s = np.full(n_frames, np.nan)
     lead_d = np.full(n_frames, np.nan)
     n_seen = np.zeros(n_frames, dtype=np.int64)
-    for f0, f1, s, d, count in blocks:
-        w = np.where(count > 0, count, 0.5)
+    weights = [np.where(count > 0, count, 0.5) for *_, count in blocks]
+    for (f0, f1, s, d, _), w in zip(blocks, weights, strict=True):
         better = w > lead[f0:f1]
         lead[f0:f1] = np.where(better, w, lead[f0:f1])
         lead_s[f0:f1] = np.where(better, s, lead_s[f0:f1])
@@ -98,11 +98,11 @@ def _joined_centre(
     total = np.zeros(n_frames)
     total_d = np.zeros(n_frames)
     weight = np.zeros(n_frames)
-    for f0, f1, s, d, count in blocks:
+    for (f0, f1, s, d, _), marker_weight in zip(blocks, weights, strict=True):
         near = (np.abs(s - lead_s[f0:f1]) <= tolerance_m) & (
             np.abs(d - lead_d[f0:f1]) <= tolerance_m
         )
-        w = np.where(near, np.where(count > 0, count, 0.5), 0.0)
+        w = np.where(near, marker_weight, 0.0)
         total[f0:f1] += w * s
         total_d[f0:f1] += w * d
         weight[f0:f1] += w

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
@@ -107,6 +109,25 @@ def test_torsos_turned_from_the_lane_and_from_their_walk(monkeypatch):
     assert without.right_participant < scores.right_participant - 0.02
 
 
+def _turning_scenes(
+    turn_of: Callable[[np.ndarray, np.random.Generator], np.ndarray],
+    former: LabelingOptions,
+    **scene: float,
+) -> tuple[list[float], list[float]]:
+    """Right-participant shares of six walkers on three seeded scenes whose torsos turn
+    by ``turn_of(t, rng)`` (30 % loss), with the default options and with ``former``."""
+    now, before = [], []
+    for seed in (1, 2, 3):
+        rng = np.random.default_rng(seed)
+        s, d = single_file(6, 10.0, rng=rng)
+        t = np.arange(s.shape[0])[:, None] / 120.0
+        case = make_scene(s, d, rng=rng, loss=0.3, turn=turn_of(t, rng), **scene)
+        for options, out in ((LabelingOptions(), now), (former, before)):
+            result = label_capture(case.capture, LANE, n_participants=6, options=options)
+            out.append(score_scene(case, result).right_participant)
+    return now, before
+
+
 def test_long_fragments_of_torsos_turning_away_keep_their_names():
     """Six walkers turn their torsos from the lane by up to 55 degrees over the last
     4 s of a 10 s trial (30 % loss), as walkers slowing down at a trial's end may: a
@@ -114,17 +135,11 @@ def test_long_fragments_of_torsos_turning_away_keep_their_names():
     fragments (0.5 s and more) are rarely ghosts and are held to a misfit limit 1.25
     times the short ones' (0.125 m); at the short ones' 0.1 m they fell out (three
     scenes: 98.8 against 97.8 % right participant on average)."""
-    former = LabelingOptions(name_long_misfit_factor=1.0)
-    now, before = [], []
-    for seed in (1, 2, 3):
-        rng = np.random.default_rng(seed)
-        s, d = single_file(6, 10.0, rng=rng)
-        t = np.arange(s.shape[0])[:, None] / 120.0
-        turn = np.radians(55.0) * np.clip((t - 6.0) / 4.0, 0.0, 1.0) * np.ones((1, 6))
-        scene = make_scene(s, d, rng=rng, loss=0.3, turn=turn)
-        for options, out in ((LabelingOptions(), now), (former, before)):
-            result = label_capture(scene.capture, LANE, n_participants=6, options=options)
-            out.append(score_scene(scene, result).right_participant)
+
+    def turn(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return np.radians(55.0) * np.clip((t - 6.0) / 4.0, 0.0, 1.0) * np.ones((1, 6))
+
+    now, before = _turning_scenes(turn, LabelingOptions(name_long_misfit_factor=1.0))
     assert np.mean(now) >= 0.985
     assert np.mean(now) - np.mean(before) >= 0.005
 
@@ -155,21 +170,15 @@ def test_a_chain_that_fits_a_role_keeps_the_pieces_a_turn_moves_off_it():
     """Each of six walkers turns its torso once, up to 70 degrees and back over 3 s, at
     its own time (30 % loss in short bursts: a marker is a chain of many fragments).
     Mid-turn, a fragment of a chain can sit more than the misfit limit from its role,
-    while the chain as a whole fits it: it keeps the chain's role up to twice the limit
+    while the chain as a whole fits it: it is no misfit up to twice the limit
     (``name_chain_misfit_factor``). At 1.0 (the former rule) those pieces were ghosts:
     three scenes, 96.6 against 95.6 % right participant on average."""
-    former = LabelingOptions(name_chain_misfit_factor=1.0)
-    now, before = [], []
-    for seed in (1, 2, 3):
-        rng = np.random.default_rng(seed)
-        s, d = single_file(6, 10.0, rng=rng)
-        t = np.arange(s.shape[0])[:, None] / 120.0
+
+    def turn(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         start = rng.uniform(1.0, 8.0, 6)[None, :]
         x = np.clip((t - start) / 3.0, 0.0, 1.0)
-        turn = np.radians(70.0) * np.sin(np.pi * x) * ((t >= start) & (t <= start + 3.0))
-        scene = make_scene(s, d, rng=rng, loss=0.3, tau_s=0.1, turn=turn)
-        for options, out in ((LabelingOptions(), now), (former, before)):
-            result = label_capture(scene.capture, LANE, n_participants=6, options=options)
-            out.append(score_scene(scene, result).right_participant)
+        return np.radians(70.0) * np.sin(np.pi * x) * ((t >= start) & (t <= start + 3.0))
+
+    now, before = _turning_scenes(turn, LabelingOptions(name_chain_misfit_factor=1.0), tau_s=0.1)
     assert all(a > b for a, b in zip(now, before, strict=True))
     assert np.mean(now) - np.mean(before) >= 0.005
