@@ -85,6 +85,13 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--dropout-max", type=float, default=d.dropout_max_s, help="(s)")
     g.add_argument("--labeled", action="store_true", help="write P01:H labels")
     g.add_argument("--from-trajectories", type=Path, default=None, help="PeTrack text file")
+    g.add_argument(
+        "--trajectories-start",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="start this far into the file's common span (default 0)",
+    )
     g.add_argument("--force", action="store_true", help="replace an existing trial")
 
 
@@ -142,6 +149,7 @@ def options_from_args(args: argparse.Namespace) -> SceneOptions:
         dropout_max_s=args.dropout_max,
         labeled=args.labeled,
         from_trajectories=None if args.from_trajectories is None else str(args.from_trajectories),
+        trajectories_start_s=args.trajectories_start,
     )
 
 

@@ -117,6 +117,10 @@ class SceneOptions:
         walking model; resampled to ``frame_rate`` and mapped onto the scene's lane.
     trajectories_frame_rate
         Frame rate of ``from_trajectories`` when its header does not say.
+    trajectories_start_s
+        Start this many seconds into the span where everyone in ``from_trajectories``
+        is present (0: at its beginning, often a standing start; later starts give the
+        jams of a trial under way).
     walk_rate_hz
         Step rate of the walking model (interpolated smoothly to ``frame_rate``).
     desired_speed_mps, desired_speed_sd_mps
@@ -175,6 +179,7 @@ class SceneOptions:
     labeled: bool = False
     from_trajectories: str | None = None
     trajectories_frame_rate: float = 25.0
+    trajectories_start_s: float = 0.0
     walk_rate_hz: float = 20.0
     desired_speed_mps: float = 1.2
     desired_speed_sd_mps: float = 0.15
@@ -238,6 +243,7 @@ class SceneOptions:
             "desired_speed_sd_mps",
             "speed_noise_mps",
             "dropout_rate_hz",
+            "trajectories_start_s",
         ):
             _positive(name, float(getattr(self, name)), allow_zero=True)
         if self.lane_width_m >= 2 * (

@@ -286,8 +286,8 @@ def walk_from_trajectories(options: SceneOptions, lane: Lane, *, rng: np.random.
     (an oval, or a circle when the straights are short), the arc length is scaled to
     the scene's lane, the lateral offset is kept (within the lane) and the series are
     resampled with cubic splines. The walking direction is mirrored when it differs
-    from ``options.direction``. The trial lasts the common span of all participants,
-    at most ``options.duration_s``.
+    from ``options.direction``. The trial lasts the common span of all participants
+    from ``options.trajectories_start_s`` into it, at most ``options.duration_s``.
     """
     if options.from_trajectories is None:
         raise InvalidDataError("Expected from_trajectories to name a file.")
@@ -298,12 +298,15 @@ def walk_from_trajectories(options: SceneOptions, lane: Lane, *, rng: np.random.
     centre, axes, data_lane = _fit_data_lane(rows[:, 2:4])
     t_first = max(rows[rows[:, 0] == i, 1].min() for i in ids) / rate
     t_last = min(rows[rows[:, 0] == i, 1].max() for i in ids) / rate
+    common = t_last - t_first
+    t_first += options.trajectories_start_s
     span = min(t_last - t_first, options.duration_s)
     if span <= 1.0:
         raise InvalidDataError(
-            f"Expected participants seen together for more than 1 s, but the common span is "
-            f"{span:.2f} s",
-            hint="use a file where all participants are present at once",
+            f"Expected participants seen together for more than 1 s after "
+            f"trajectories_start_s = {options.trajectories_start_s:g} s, but the common span "
+            f"is {common:.2f} s",
+            hint="use a file where all participants are present at once, or start earlier",
         )
     n_frames = int(np.floor(span * options.frame_rate))
     frame_times = t_first + np.arange(n_frames) / options.frame_rate

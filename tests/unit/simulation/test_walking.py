@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from crowdmocap.errors import ConfigError, InvalidDataError
 from crowdmocap.simulation import SceneOptions
 from crowdmocap.simulation.lanes import make_lane
 from crowdmocap.simulation.walking import (
@@ -92,3 +93,27 @@ def test_replays_real_oval_trajectories(shared_data: Path, rng: np.random.Genera
     progress = walk.s - walk.s[0, 0]
     assert np.all(np.diff(progress[:, 0]) > -0.01)  # walks forward (counter-clockwise)
     assert 0.2 < walk.speed.mean() < 1.6
+
+
+@pytest.mark.shared
+def test_replay_may_start_later_in_the_file(shared_data: Path):
+    """``trajectories_start_s`` replays the same walk from later on (the jams of a
+    trial under way); a start beyond the file's common span is refused."""
+    path = str(shared_data / "ring" / "croma_female_08_1.txt")
+    lane = make_lane("oval", radius=2.0, straight_length=2.3, end_radius=1.65)
+
+    def walk(start: float):
+        options = SceneOptions(
+            lane="oval", from_trajectories=path, duration_s=10.0, trajectories_start_s=start
+        )
+        return walk_from_trajectories(options, lane, rng=np.random.default_rng(3))
+
+    early, late = walk(0.0), walk(5.0)
+    assert late.s.shape == early.s.shape
+    np.testing.assert_allclose(late.s[:600], early.s[600:], atol=1e-9)
+    np.testing.assert_allclose(late.d[:600], early.d[600:], atol=1e-9)
+    assert late.info["start_time_s"] == pytest.approx(early.info["start_time_s"] + 5.0)
+    with pytest.raises(InvalidDataError, match="trajectories_start_s"):
+        walk(1e4)
+    with pytest.raises(ConfigError, match="trajectories_start_s"):
+        SceneOptions(lane="oval", from_trajectories=path, trajectories_start_s=-1.0)
