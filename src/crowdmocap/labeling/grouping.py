@@ -9,7 +9,10 @@ holds more than ``max_markers`` fragments at one frame. Merges are taken in orde
 increasing cost (Kruskal) and every merge keeps its cost. A merge also needs every other
 pair of members seen together to be compatible (complete linkage): always within
 ``group_max_distance_m`` along the lane and rigid, whatever their mean distance (it
-exceeds the paper's 0.13 m where a walker turns, at the ends of an oval). A merge that
+exceeds the paper's 0.13 m where a walker turns, at the ends of an oval). Two markers of
+one body are at one level (the shoulders) or a head's height apart, and a head is
+never farther than ``group_head_span_m`` from a shoulder: two walkers abreast in a jam
+pass the paper's rule through the head of one and the shoulder of the other. A merge that
 fails these checks only because of a few short members (a ghost moving with a walker
 for a moment, grouped with part of the body first) is made without them: they leave
 their group and are assigned later, fragment by fragment, instead of splitting one
@@ -376,12 +379,15 @@ def group_fragments(
     if pairs is None:
         pairs = find_fragment_pairs(capture, table, eligible=eligible, options=options)
     # Mean heights: two markers of one body are at one level (shoulders) or far apart
-    # (head and shoulder), never in between (see ``group_height_gap_m``).
+    # (head and shoulder), never in between (see ``group_height_gap_m``); a head and a
+    # shoulder are close in 3-D too (``group_head_span_m``).
     n_frag = capture.n_fragments
     height = fragment_mean(table.z, capture.fragment_offset)
     dz = np.abs(height[pairs.first] - height[pairs.second])
     gap_low, gap_high = options.group_height_gap_m
-    levels = (dz <= gap_low) | (dz >= gap_high)
+    levels = (dz <= gap_low) | (
+        (dz >= gap_high) & (pairs.mean_distance <= options.group_head_span_m)
+    )
     del height, dz
     ok = (
         levels

@@ -36,6 +36,8 @@ __all__ = [
     "estimate_participant_count",
     "link_across_common_gaps",
     "link_groups",
+    "occupied_gaps",
+    "riding_tracks",
 ]
 
 
@@ -148,6 +150,132 @@ MAX_CROWDED_OVERLAP = 0.25
 #: Longest time (s) between where a walker was last seen (a track's extension) and a
 #: link's start over which the link is scored from there.
 EXTENDED_GAP_S = 0.5
+
+
+#: Share of ``link_no_link_cost_m`` that a track riding on another (see
+#: :func:`riding_tracks`) costs to leave unlinked.
+NO_LINK_FLOOR = 0.3
+
+#: Occupied gaps: a link across a gap of at least ``OCCUPIED_MIN_GAP_S`` is sampled on
+#: ``OCCUPIED_SAMPLES`` frames; where another track is seen within
+#: ``OCCUPIED_DISTANCE_M`` along the lane and ``OCCUPIED_LATERAL_M`` across it of the
+#: hidden walker's bridged place on at least ``OCCUPIED_SHARE`` of them, the link is
+#: occupied (see :func:`occupied_gaps`).
+OCCUPIED_MIN_GAP_S = 0.5
+OCCUPIED_SAMPLES = 8
+OCCUPIED_DISTANCE_M = 0.1
+OCCUPIED_LATERAL_M = 0.4
+OCCUPIED_SHARE = 0.5
+#: Candidates checked at once (the temporaries hold samples x tracks alive).
+OCCUPIED_CHUNK = 4096
+
+
+def _another_track_near(
+    tracks: GroupTracks,
+    alive: IntArray,
+    at: IntArray,
+    s: FloatArray,
+    d: FloatArray,
+    exclude: tuple[IntArray, ...],
+) -> NDArray[np.bool_]:
+    """Whether another track is seen near ``(s, d)`` on frame ``at``.
+
+    ``(rows, samples)``: a track other than ``exclude`` (one per row) within
+    ``OCCUPIED_DISTANCE_M`` along the lane and ``OCCUPIED_LATERAL_M`` across.
+    """
+    ids = alive[at]  # (rows, samples, tracks alive)
+    seen = ids >= 0
+    for g in exclude:
+        seen &= ids != g[:, None, None]
+    safe = np.maximum(ids, 0)
+    row = np.where(seen, tracks.offset[safe] + at[..., None] - tracks.start[safe], 0)
+    along = np.abs(circular_difference(tracks.s[row], s[..., None], tracks.period))
+    across = np.abs(tracks.d[row] - d[..., None])
+    near = seen & (along < OCCUPIED_DISTANCE_M) & (across < OCCUPIED_LATERAL_M)
+    return np.asarray(near.any(axis=2), dtype=bool)
+
+
+def riding_tracks(tracks: GroupTracks, alive: IntArray, keep: IntArray) -> NDArray[np.bool_]:
+    """True for the tracks ``keep`` seen on top of another track most of their life.
+
+    Sampled on ``OCCUPIED_SAMPLES`` frames of each track, with the thresholds of
+    :func:`occupied_gaps`. Such a track says nothing another does not (a ghost
+    riding on a walker, a piece of a body grouped apart): leaving its ends unlinked
+    costs ``NO_LINK_FLOOR`` of the no-link cost. Otherwise the matching bends other
+    links to link it (a project trial with short fragments: a ghost riding on a walker
+    for 0.3 s was linked to that walker's next piece, and the walker's own chain was
+    continued by its neighbour's).
+    """
+    out = np.zeros(keep.size, dtype=bool)
+    u = (np.arange(OCCUPIED_SAMPLES) + 0.5) / OCCUPIED_SAMPLES
+    for c0 in range(0, keep.size, OCCUPIED_CHUNK):
+        g = keep[c0 : c0 + OCCUPIED_CHUNK]
+        first, last = tracks.start[g], tracks.stop[g] - 1
+        at = np.rint(first[:, None] + u * (last - first)[:, None]).astype(np.int64)
+        own = tracks.offset[g][:, None] + at - first[:, None]
+        near = _another_track_near(tracks, alive, at, tracks.s[own], tracks.d[own], (g,))
+        out[c0 : c0 + g.size] = near.mean(axis=1) >= OCCUPIED_SHARE
+    return out
+
+
+def occupied_gaps(
+    tracks: GroupTracks,
+    alive: IntArray,
+    flow: FlowField,
+    frame_rate: float,
+    before: IntArray,
+    after: IntArray,
+    end_a: IntArray,
+    start_b: IntArray,
+    s_end: FloatArray,
+    s_start: FloatArray,
+) -> IntArray:
+    """1 for links whose hidden walker would stand where another track is seen.
+
+    A link ``before -> after`` says the walker was hidden from ``end_a`` to
+    ``start_b``. Its place in the gap is bridged as the participant tracks are: along
+    the crowd's flow from both ends, blended linearly (``d`` linear). Where another
+    track (``alive``, see :func:`~crowdmocap.labeling.tracks.alive_table`) is seen
+    there for most of the gap, that track is the walker (or the place is taken): the
+    link jumps over a piece of its own walker, which another link then takes, and two
+    chains share one body (an independent real oval: a walker's early groups
+    alternated between two chains, and its neighbour's chain was left over). Walkers
+    abreast (a lane wide enough to pass) are told apart across the lane.
+
+    Returns
+    -------
+    IntArray
+        ``(n,)`` 1 where the gap is occupied, else 0.
+    """
+    out = np.zeros(before.size, dtype=np.int64)
+    gap = start_b - end_a - 1
+    rows = np.flatnonzero(gap >= round(OCCUPIED_MIN_GAP_S * frame_rate))
+    period = tracks.period
+    u = (np.arange(OCCUPIED_SAMPLES) + 0.5) / OCCUPIED_SAMPLES
+    for c0 in range(0, rows.size, OCCUPIED_CHUNK):
+        r = rows[c0 : c0 + OCCUPIED_CHUNK]
+        ea, sb = end_a[r].astype(np.float64), start_b[r].astype(np.float64)
+        frames = ea[:, None] + u[None, :] * (sb - ea)[:, None]
+        times = frames / frame_rate
+        fwd = np.empty_like(frames)
+        bwd = np.empty_like(frames)
+        s_now, t_now = s_end[r], ea / frame_rate
+        for j in range(OCCUPIED_SAMPLES):  # one flow integration over the gap
+            s_now, t_now = flow.advect(s_now, t_now, times[:, j]), times[:, j]
+            fwd[:, j] = s_now
+        s_now, t_now = s_start[r], sb / frame_rate
+        for j in range(OCCUPIED_SAMPLES - 1, -1, -1):
+            s_now, t_now = flow.advect(s_now, t_now, times[:, j]), times[:, j]
+            bwd[:, j] = s_now
+        place = fwd + u * circular_difference(bwd, fwd, period)
+        ga, gb = before[r], after[r]
+        d_end = tracks.d[tracks.offset[ga] + end_a[r] - tracks.start[ga]]
+        d_start = tracks.d[tracks.offset[gb] + start_b[r] - tracks.start[gb]]
+        lateral = d_end[:, None] + u * (d_start - d_end)[:, None]
+        at = np.clip(np.rint(frames).astype(np.int64), 0, alive.shape[0] - 1)
+        near = _another_track_near(tracks, alive, at, place, lateral, (ga, gb))
+        out[r] = near.mean(axis=1) >= OCCUPIED_SHARE
+    return out
 
 
 def _candidate_pairs(
@@ -312,25 +440,34 @@ def score_candidates(
     a, b, cost, gap_s, end_a, start_b, s_end, s_start = (
         x[ok] for x in (a, b, cost, gap_s, end_a, start_b, s_end, s_start)
     )
-    # Single file: a link that swaps the walker with a neighbour costs extra.
+    # Single file: a link that swaps the walker with a neighbour, or hides it where
+    # another track is seen, costs extra.
     if a.size and options.link_order_penalty_m > 0:
         alive = alive_table(tracks, keep, int(tracks.stop.max()))
         crossings = order_crossings(tracks, alive, end_a, s_end, start_b, s_start, a, b)
-        cost = cost + options.link_order_penalty_m * crossings
+        occupied = occupied_gaps(
+            tracks, alive, flow, frame_rate, a, b, end_a, start_b, s_end, s_start
+        )
+        cost = cost + options.link_order_penalty_m * (crossings + occupied)
     return LinkCandidates(a.astype(np.int64), b.astype(np.int64), cost, gap_s)
 
 
 def _match(
-    n: int, before: IntArray, after: IntArray, cost: FloatArray, no_link: float
+    n: int, before: IntArray, after: IntArray, cost: FloatArray, no_link: float | FloatArray
 ) -> NDArray[np.bool_]:
-    """Min-cost matching of ends to starts with the option of no link; returns chosen rows."""
+    """Min-cost matching of ends to starts with the option of no link; returns chosen rows.
+
+    ``no_link`` is the cost of leaving a track's end (and, apart, its start) unlinked:
+    one value, or one per track.
+    """
     m = before.size
     if m == 0:
         return np.zeros(0, dtype=bool)
     eps = 1e-6
+    alone = np.broadcast_to(np.asarray(no_link, dtype=np.float64), (n,)) + eps
     rows = np.concatenate((before, np.arange(n), n + np.arange(n), n + after))
     cols = np.concatenate((after, n + np.arange(n), np.arange(n), n + before))
-    vals = np.concatenate((cost + eps, np.full(2 * n, no_link + eps), np.full(m, eps)))
+    vals = np.concatenate((cost + eps, alone, alone, np.full(m, eps)))
     graph = coo_matrix((vals, (rows, cols)), shape=(2 * n, 2 * n)).tocsr()
     try:
         row_ind, col_ind = min_weight_full_bipartite_matching(graph)
@@ -476,7 +613,12 @@ def link_groups(
         extensions=extensions,
     )
     n = tracks.n_groups
-    chosen = _match(n, cand.before, cand.after, cand.cost, cost0)
+    # A track riding on another costs less to leave unlinked (see riding_tracks).
+    alone = np.full(n, cost0)
+    if keep.size:
+        alive = alive_table(tracks, keep, int(tracks.stop.max()))
+        alone[keep] = np.where(riding_tracks(tracks, alive, keep), NO_LINK_FLOOR * cost0, cost0)
+    chosen = _match(n, cand.before, cand.after, cand.cost, alone)
     if options.link_order_penalty_m > 0:
         chosen = _keep_single_file_order(tracks, cand, chosen, options.link_order_penalty_m)
     nxt = np.full(n, -1, dtype=np.int64)

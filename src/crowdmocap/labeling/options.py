@@ -41,6 +41,13 @@ class LabelingOptions:
         pairs of one body) none was between 0.04 and 0.15 m apart, while two walkers
         side by side whose shoulders differ by 6 cm were grouped through such pairs.
         Two fragments this far apart in mean height never share a group.
+    group_head_span_m
+        Grouping: largest mean 3-D distance between a head and a shoulder of one body
+        (two fragments at least ``group_height_gap_m[1]`` apart in height). On three
+        generators' trials no pair of one body was over 0.43 m apart; two walkers
+        abreast in a jam (real oval walking) hold a head and the other's shoulder
+        0.5-0.6 m apart, within the paper's 0.13 m along the lane and rigid while they
+        stand, and were grouped through such pairs, exchanging the two walkers.
     group_sample_rate_hz
         Grouping compares fragments on frames sub-sampled to about this rate.
     group_evict_max_s, group_evict_max_share
@@ -65,11 +72,17 @@ class LabelingOptions:
     link_overlap_s
         Longest time two groups of one participant may overlap and still be linked.
     link_gate_m
-        Largest mismatch along the lane of a link at zero gap, in metres.
+        Largest mismatch along the lane of a link at zero gap, in metres. A group
+        seen through one marker has its centre on that marker, up to half a shoulder
+        width from the body's centre: two groups of one walker turned across the lane
+        were 0.35 m apart 9 frames apart (real oval walking), so the gate is 0.4 m
+        (0.3 m before; the matching still takes the cheapest links).
     link_gate_growth_m_per_s
         Growth of the link gate with the gap, in metres per second.
     link_no_link_cost_m
-        Cost of leaving a group end (or start) unlinked in the global assignment.
+        Cost of leaving a group end (or start) unlinked in the global assignment (a
+        track riding on another costs 0.3 of it: see
+        :func:`~crowdmocap.labeling.linking.riding_tracks`).
     link_order_penalty_m
         Extra cost of a link per neighbour it makes the walker pass (single file).
     link_relax_scales
@@ -213,6 +226,7 @@ class LabelingOptions:
     group_max_span_m: float = 0.6
     group_rigid_std_m: float = 0.05
     group_height_gap_m: tuple[float, float] = (0.05, 0.12)
+    group_head_span_m: float = 0.5
     group_sample_rate_hz: float = 40.0
     group_evict_max_s: float = 1.0
     group_evict_max_share: float = 0.25
@@ -221,7 +235,7 @@ class LabelingOptions:
     link_predictor: str = "either"
     link_search_gap_s: float = 10.0
     link_overlap_s: float = 1.0
-    link_gate_m: float = 0.3
+    link_gate_m: float = 0.4
     link_gate_growth_m_per_s: float = 0.12
     link_no_link_cost_m: float = 0.7
     link_order_penalty_m: float = 0.5
@@ -293,6 +307,7 @@ class LabelingOptions:
             "name_chain_misfit_factor",
             "group_mean_distance_m",
             "group_max_distance_m",
+            "group_head_span_m",
             "group_sample_rate_hz",
             "group_evict_max_s",
             "group_evict_max_share",

@@ -66,16 +66,16 @@ def test_a_piece_between_two_walkers_extends_neither():
 
 def test_link_needing_a_run_from_where_the_walker_was_last_seen_is_out_of_the_gate():
     """Track 0 walks at 0.6 m/s to s = 1.495 m (frame 99); a piece shows it stopped at
-    1.5 m on frames 110-139; track 2 starts on frame 160 at 2.0 m. From the track's end
-    the link fits (0.2 m off over 0.5 s); from frame 139 it would need 0.5 m in 0.18 s:
-    outside the gate (0.32 m), so no candidate."""
-    tracks = _tracks([(0, 100, 1.0, 0.005), (110, 140, 1.5, 0.0), (160, 260, 2.0, 0.005)])
+    1.5 m on frames 110-139; track 2 starts on frame 160 at 2.1 m. From the track's end
+    the link fits (0.3 m off over 0.5 s); from frame 139 it would need 0.6 m in 0.18 s,
+    0.5 m off: outside the gate (0.42 m), so no candidate."""
+    tracks = _tracks([(0, 100, 1.0, 0.005), (110, 140, 1.5, 0.0), (160, 260, 2.1, 0.005)])
     keep = np.array([0, 2])
     options = LabelingOptions(link_predictor="linear", link_order_penalty_m=0.0)
     plain = score_candidates(tracks, keep, None, RATE, options)  # type: ignore[arg-type]
     assert plain.before.tolist() == [0]
     assert plain.after.tolist() == [2]
-    np.testing.assert_allclose(plain.cost, [0.2], atol=0.01)
+    np.testing.assert_allclose(plain.cost, [0.3], atol=0.01)
     ext = track_extensions(tracks, keep, np.array([1]), RATE)
     assert ext.last[0] == 139
     scored = score_candidates(tracks, keep, None, RATE, options, extensions=ext)  # type: ignore[arg-type]

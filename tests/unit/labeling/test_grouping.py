@@ -141,3 +141,29 @@ def test_two_walkers_side_by_side_are_told_apart_by_their_heights():
 
     assert mixed(LabelingOptions()) == 0
     assert mixed(LabelingOptions(group_height_gap_m=(0.0, 0.0))) >= 1
+
+
+def test_walkers_abreast_in_a_jam_are_not_grouped_through_a_head():
+    """Two walkers creep abreast in a jam (0.1 m/s), their heads 0.3 m apart across
+    the lane and 0.05 m along it, as in real oval walking. The head of one and the
+    left shoulder of the other pass the paper's rule (0.05 m along the lane), are
+    rigid and a head's height apart, but are 0.55 m apart in 3-D: a head is never that
+    far from a shoulder of its own body (at most about 0.43 m on three generators'
+    trials). Each walker's head and shoulder are grouped; the two walkers are not,
+    while with the head span free all four fragments make one group."""
+    n = 360
+    slow = {"speed": 0.1}
+    head_a = _walker(1.0, n, lateral=0.0, z=1.65, **slow)
+    shoulder_a = _walker(1.0, n, lateral=0.2, z=1.42, **slow)
+    head_b = _walker(1.05, 200, lateral=-0.3, z=1.64, **slow)
+    shoulder_b = _walker(1.05, 200, lateral=-0.13, z=1.41, **slow)
+    cap = _capture([(0, head_a), (0, shoulder_a), (120, head_b), (120, shoulder_b)], n)
+    assert 0.54 < np.linalg.norm(head_b[0] - shoulder_a[120]) < 0.56
+    table = SampleTable.build(cap, LANE)
+    eligible = np.ones(4, bool)
+    group = group_fragments(cap, table, eligible=eligible, options=LabelingOptions()).group
+    assert group[0] == group[1]
+    assert group[2] == group[3]
+    assert group[0] != group[2]
+    free = LabelingOptions(group_head_span_m=10.0)
+    assert np.unique(group_fragments(cap, table, eligible=eligible, options=free).group).size == 1

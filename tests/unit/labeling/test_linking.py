@@ -41,6 +41,50 @@ def test_global_assignment_prefers_the_cheaper_pairing():
     assert chosen.tolist() == [False, True, True, False]
 
 
+def test_tracks_riding_on_others_cost_less_to_leave_unlinked():
+    """Walker track 0 continues as track 1 (0.02 m); two short pieces riding on
+    walkers, 2 ending and 3 starting, fit 0 and 1 at 0.5 m. At 0.7 m for every unlinked
+    end and start, the matching bends the walker's link to link the pieces (1.0 m
+    against 1.42 m); at 0.21 m for the pieces it keeps 0 -> 1."""
+    before = np.array([0, 2, 0])
+    after = np.array([1, 1, 3])
+    cost = np.array([0.02, 0.5, 0.5])
+    assert _match(4, before, after, cost, 0.7).tolist() == [False, True, True]
+    alone = np.array([0.7, 0.7, 0.21, 0.21])
+    assert _match(4, before, after, cost, alone).tolist() == [True, False, False]
+
+
+def test_a_track_on_top_of_another_is_riding():
+    """Track 1 is seen 5 cm from walker track 0 for all its life (a ghost riding on the
+    walker, or a piece grouped apart): riding. Track 2, a body (0.6 m) ahead, and track
+    3, abreast 0.5 m across the lane, are not; nor is track 0, which is alone most of
+    its life."""
+    from crowdmocap.labeling.linking import riding_tracks
+    from crowdmocap.labeling.tracks import alive_table
+
+    start = np.array([0, 100, 100, 100])
+    stop = np.array([400, 160, 160, 160])
+    offset = np.concatenate(([0], np.cumsum(stop - start)))
+    s = np.concatenate([1.0 + 0.01 * np.arange(a, b) for a, b in zip(start, stop, strict=True)])
+    s[offset[1] : offset[2]] += 0.05
+    s[offset[2] : offset[3]] += 0.6
+    d = np.zeros(s.size)
+    d[offset[3] : offset[4]] = 0.5
+    tracks = GroupTracks(
+        start=start,
+        stop=stop,
+        offset=offset,
+        s=s,
+        d=d,
+        count=np.ones(s.size, dtype=np.int64),
+        n_samples=stop - start,
+        period=LANE.length,
+    )
+    keep = np.arange(4)
+    alive = alive_table(tracks, keep, 400)
+    assert riding_tracks(tracks, alive, keep).tolist() == [False, True, False, False]
+
+
 def test_no_link_when_every_candidate_is_too_costly():
     """A candidate costing more than two unlinked ends is refused."""
     chosen = _match(2, np.array([0]), np.array([1]), np.array([0.9]), 0.35)
@@ -168,3 +212,65 @@ def test_links_keeping_the_order_are_left_alone():
     chosen = np.array([True, True, False, False])
     kept = _keep_single_file_order(_four_tracks(), cand, chosen, 0.5)
     assert kept.tolist() == chosen.tolist()
+
+
+def _walker_pieces(lateral_c: float = 0.0, ahead_c: float = 0.0) -> GroupTracks:
+    """A walker at 0.01 m per frame seen as track 0 (frames 0-99) and track 2
+    (300-399); track 1 (110-289) is seen in between, ``ahead_c`` metres ahead of it
+    along the lane and ``lateral_c`` across."""
+    start = np.array([0, 110, 300])
+    stop = np.array([100, 290, 400])
+    offset = np.concatenate(([0], np.cumsum(stop - start)))
+    frames = np.concatenate([np.arange(a, b) for a, b in zip(start, stop, strict=True)])
+    s = 1.0 + 0.01 * frames
+    s[offset[1] : offset[2]] += ahead_c
+    d = np.zeros(frames.size)
+    d[offset[1] : offset[2]] = lateral_c
+    return GroupTracks(
+        start=start,
+        stop=stop,
+        offset=offset,
+        s=s,
+        d=d,
+        count=np.full(frames.size, 2),
+        n_samples=stop - start,
+        period=LANE.length,
+    )
+
+
+def test_a_link_hiding_the_walker_where_another_track_is_seen_is_occupied():
+    """Linked across frames 100-299, the walker (bridged along the crowd's flow, 1.2
+    m/s) would be hidden where track 1 is seen for 180 frames: the gap is occupied,
+    that track is the walker (two chains sharing one body took turns so on an
+    independent real oval). Track 1 one body (0.6 m) ahead, or abreast 0.5 m across
+    the lane, leaves the gap free; the links through track 1 are never checked (gaps
+    under 0.5 s)."""
+    from crowdmocap.labeling.linking import occupied_gaps
+    from crowdmocap.labeling.tracks import FlowField, alive_table
+
+    n_s = int(LANE.length // 0.5)
+    flow = FlowField(np.full((21, n_s), 1.2), 0.25, LANE.length / n_s, LANE.length)
+    before, after = np.array([0, 0, 1]), np.array([2, 1, 2])
+
+    def occupied(tracks: GroupTracks) -> list[int]:
+        keep = np.arange(3)
+        alive = alive_table(tracks, keep, int(tracks.stop.max()))
+        end_a, start_b = tracks.stop[before] - 1, tracks.start[after]
+        s_end, s_start = tracks.s_at(before, end_a), tracks.s_at(after, start_b)
+        found = occupied_gaps(
+            tracks, alive, flow, 120.0, before, after, end_a, start_b, s_end, s_start
+        )
+        return [int(x) for x in found]
+
+    assert occupied(_walker_pieces()) == [1, 0, 0]
+    assert occupied(_walker_pieces(ahead_c=0.6)) == [0, 0, 0]
+    assert occupied(_walker_pieces(lateral_c=0.5)) == [0, 0, 0]
+    # Scored as a candidate, the occupied link pays the single-file penalty.
+    from crowdmocap.labeling.linking import score_candidates
+
+    cand = score_candidates(_walker_pieces(), np.arange(3), flow, 120.0, LabelingOptions())
+    pairs = zip(cand.before.tolist(), cand.after.tolist(), cand.cost.tolist(), strict=True)
+    cost = {(a, b): c for a, b, c in pairs}
+    assert cost[(0, 2)] >= 0.5
+    assert cost[(0, 1)] < 0.05
+    assert cost[(1, 2)] < 0.05
