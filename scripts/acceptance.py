@@ -55,6 +55,11 @@ TRIALS: dict[str, tuple[list[str], list[str], tuple[float, float, float, float, 
     "raw20-oval-real": (
         ["--participants", "20", "--seconds", "60", "--lane", "oval", "--from-trajectories",
          str(RING)], ["--participants", "20"], (0.995, 0.98, 0.02, 0.010, 0.300)),
+    # The same file 40 s in: the jams of a trial under way (the file starts standing).
+    "raw20-oval-late": (
+        ["--participants", "20", "--seconds", "60", "--lane", "oval", "--from-trajectories",
+         str(RING), "--trajectories-start", "40"], ["--participants", "20"],
+        (0.995, 0.98, 0.02, 0.010, 0.300)),
     "raw20-short-fragments": (
         ["--participants", "20", "--seconds", "60", "--flicker-a", "0.25", "--flicker-tau",
          "0.15"], ["--participants", "20"], (0.99, 0.97, 0.02, 0.015, 0.300)),

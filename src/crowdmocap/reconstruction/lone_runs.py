@@ -9,7 +9,10 @@ filling with it. Across the lane people change their level slowly, so the level
 just after such a *lone run*, interpolated in time across it, tells which marker it
 is: the run is re-read as the marker whose implied level agrees with it. (A mean
 level over the seconds around does not do: real walkers drift 0.3 m across the lane
-in a few seconds, and correct markers were re-read.)
+in a few seconds, and correct markers were re-read.) Trusted frames are needed on both
+sides of the run: a level held from one side (a run that ends the trial, or one before
+a long gap) misses the walker's drift meanwhile, and a correct left shoulder seen
+alone for the last 2 s of a real-oval replay was re-read as the right, 0.3 m off.
 """
 
 from __future__ import annotations
@@ -105,6 +108,11 @@ def reread_lone_runs(
     lo = np.clip(first % n - half, 0, n)
     hi = np.clip((stop - 1) % n + 1 + half, 0, n)
     ref_count = weight[hi, part] - weight[lo, part]
+    # Trusted frames on both sides: a level held from one side only (a trial's end)
+    # says nothing of a walker drifting across the lane meanwhile.
+    before = weight[first % n, part] - weight[lo, part]
+    after = weight[hi, part] - weight[(stop - 1) % n + 1, part]
+    ref_count = np.where((before > 0) & (after > 0), ref_count, 0)
     # Every lone frame read as each marker, and the level it is compared with: the
     # trusted level interpolated in time (per participant).
     rows = np.flatnonzero(run_id >= 0)

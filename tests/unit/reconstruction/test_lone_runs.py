@@ -62,6 +62,33 @@ def test_right_lone_markers_are_left_alone(oval):
     assert horizontal_error(oval.truth, traj.positions).max() < 0.04
 
 
+def test_a_lone_run_at_the_trials_end_is_left_alone(oval):
+    """In its last 2 s a walker steps 0.8 m across the lane, seen through its left
+    shoulder alone (rightly named) for the last 200 frames. The level held from before
+    the run says the marker is the right shoulder; with no trusted frame after the run
+    (the trial ends) nothing is re-read (before: all 200 frames, 0.31 m off)."""
+    pos = oval.full.positions.copy()
+    truth = oval.truth.copy()
+    n = pos.shape[0]
+    step = np.zeros(n)
+    step[n - 240 :] = np.linspace(0.0, 0.8, 240)
+
+    def stepped(xyz):
+        s, d = OVAL.to_lane(xyz[..., :2])
+        out = xyz.copy()
+        out[..., :2] = OVAL.from_lane(s, d + step)
+        return out
+
+    for m in range(4):
+        pos[:, 0, m] = stepped(pos[:, 0, m])
+    truth[:, 0] = stepped(truth[:, 0])
+    pos[n - 200 :, 0, [H, R, N]] = np.nan
+    traj, report = estimate_trajectories_with_report(_with(oval, pos), OVAL)
+    assert report.marker_check is not None
+    assert report.marker_check["lone_relabeled_samples"] == 0
+    assert horizontal_error(truth, traj.positions)[n - 200 :, 0].max() < 0.05
+
+
 def test_shoulders_correct_the_orientation_of_a_wrong_oval(oval):
     """An oval with 0.6 m too short straights turns the lane direction by up to
     20 degrees near the ends of the straights; the shoulders bring half of it back
