@@ -336,6 +336,7 @@ def score_candidates(
     gate_scale: float = 1.0,
     continuity: ContinuityLinks | None = None,
     extensions: TrackExtensions | None = None,
+    alive: IntArray | None = None,
 ) -> LinkCandidates:
     """Score every plausible link between the tracks ``keep``.
 
@@ -345,7 +346,8 @@ def score_candidates(
     :data:`EXTENDED_GAP_S` before the link's start: over a short time the predictions
     hold, and a link that would need the walker to run is out of the gate. (From
     further, in stop-and-go, a prediction from the short piece is no better than one
-    from the track's end.)
+    from the track's end.) ``alive``: :func:`~crowdmocap.labeling.tracks.alive_table`
+    of ``keep`` when already built.
     """
     a, b = _candidate_pairs(tracks, keep, frame_rate, options)
     period = tracks.period
@@ -443,7 +445,8 @@ def score_candidates(
     # Single file: a link that swaps the walker with a neighbour, or hides it where
     # another track is seen, costs extra.
     if a.size and options.link_order_penalty_m > 0:
-        alive = alive_table(tracks, keep, int(tracks.stop.max()))
+        if alive is None:
+            alive = alive_table(tracks, keep, int(tracks.stop.max()))
         crossings = order_crossings(tracks, alive, end_a, s_end, start_b, s_start, a, b)
         occupied = occupied_gaps(
             tracks, alive, flow, frame_rate, a, b, end_a, start_b, s_end, s_start
@@ -602,6 +605,7 @@ def link_groups(
         Chains of tracks and the links taken, with their costs and runner-ups.
     """
     cost0 = options.link_no_link_cost_m if no_link_cost is None else no_link_cost
+    alive = alive_table(tracks, keep, int(tracks.stop.max())) if keep.size else None
     cand = score_candidates(
         tracks,
         keep,
@@ -611,12 +615,12 @@ def link_groups(
         gate_scale=gate_scale,
         continuity=continuity,
         extensions=extensions,
+        alive=alive,
     )
     n = tracks.n_groups
     # A track riding on another costs less to leave unlinked (see riding_tracks).
     alone = np.full(n, cost0)
-    if keep.size:
-        alive = alive_table(tracks, keep, int(tracks.stop.max()))
+    if alive is not None:
         alone[keep] = np.where(riding_tracks(tracks, alive, keep), NO_LINK_FLOOR * cost0, cost0)
     chosen = _match(n, cand.before, cand.after, cand.cost, alone)
     if options.link_order_penalty_m > 0:
