@@ -84,7 +84,9 @@ class LabelingOptions:
         track riding on another costs 0.3 of it: see
         :func:`~crowdmocap.labeling.linking.riding_tracks`).
     link_order_penalty_m
-        Extra cost of a link per neighbour it makes the walker pass (single file).
+        Extra cost of a link per neighbour it makes the walker pass (single file), and
+        for a gap where the hidden walker would stand on another track seen there
+        (:func:`~crowdmocap.labeling.linking.occupied_gaps`).
     link_relax_scales
         With a known participant count and too many chains, the linking is re-run with
         gates and no-link cost scaled by each of these in turn (default: none; chains
