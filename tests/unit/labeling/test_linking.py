@@ -62,23 +62,8 @@ def test_a_track_on_top_of_another_is_riding():
     from crowdmocap.labeling.linking import riding_tracks
     from crowdmocap.labeling.tracks import alive_table
 
-    start = np.array([0, 100, 100, 100])
-    stop = np.array([400, 160, 160, 160])
-    offset = np.concatenate(([0], np.cumsum(stop - start)))
-    s = np.concatenate([1.0 + 0.01 * np.arange(a, b) for a, b in zip(start, stop, strict=True)])
-    s[offset[1] : offset[2]] += 0.05
-    s[offset[2] : offset[3]] += 0.6
-    d = np.zeros(s.size)
-    d[offset[3] : offset[4]] = 0.5
-    tracks = GroupTracks(
-        start=start,
-        stop=stop,
-        offset=offset,
-        s=s,
-        d=d,
-        count=np.ones(s.size, dtype=np.int64),
-        n_samples=stop - start,
-        period=LANE.length,
+    tracks = _one_walker(
+        [0, 100, 100, 100], [400, 160, 160, 160], [0, 0.05, 0.6, 0], [0, 0, 0, 0.5]
     )
     keep = np.arange(4)
     alive = alive_table(tracks, keep, 400)
@@ -214,28 +199,34 @@ def test_links_keeping_the_order_are_left_alone():
     assert kept.tolist() == chosen.tolist()
 
 
+def _one_walker(
+    start: list[int], stop: list[int], ahead: list[float], across: list[float]
+) -> GroupTracks:
+    """Tracks of a walker at 0.01 m per frame (s = 1 m on frame 0), each shifted
+    ``ahead`` metres along the lane and ``across`` metres across it."""
+    begin, end = np.array(start), np.array(stop)
+    offset = np.concatenate(([0], np.cumsum(end - begin)))
+    s = np.concatenate(
+        [1.0 + 0.01 * np.arange(a, b) + k for a, b, k in zip(begin, end, ahead, strict=True)]
+    )
+    d = np.repeat(np.asarray(across, dtype=np.float64), end - begin)
+    return GroupTracks(
+        start=begin,
+        stop=end,
+        offset=offset,
+        s=s,
+        d=d,
+        count=np.ones(s.size, dtype=np.int64),
+        n_samples=end - begin,
+        period=LANE.length,
+    )
+
+
 def _walker_pieces(lateral_c: float = 0.0, ahead_c: float = 0.0) -> GroupTracks:
     """A walker at 0.01 m per frame seen as track 0 (frames 0-99) and track 2
     (300-399); track 1 (110-289) is seen in between, ``ahead_c`` metres ahead of it
     along the lane and ``lateral_c`` across."""
-    start = np.array([0, 110, 300])
-    stop = np.array([100, 290, 400])
-    offset = np.concatenate(([0], np.cumsum(stop - start)))
-    frames = np.concatenate([np.arange(a, b) for a, b in zip(start, stop, strict=True)])
-    s = 1.0 + 0.01 * frames
-    s[offset[1] : offset[2]] += ahead_c
-    d = np.zeros(frames.size)
-    d[offset[1] : offset[2]] = lateral_c
-    return GroupTracks(
-        start=start,
-        stop=stop,
-        offset=offset,
-        s=s,
-        d=d,
-        count=np.full(frames.size, 2),
-        n_samples=stop - start,
-        period=LANE.length,
-    )
+    return _one_walker([0, 110, 300], [100, 290, 400], [0.0, ahead_c, 0.0], [0.0, lateral_c, 0.0])
 
 
 def test_a_link_hiding_the_walker_where_another_track_is_seen_is_occupied():
