@@ -273,7 +273,12 @@ def _signed(
 
 
 def rigid_with_companions(
-    capture: Capture, group: IntArray, frags: IntArray, max_range_m: float, min_travel_m: float
+    capture: Capture,
+    group: IntArray,
+    frags: IntArray,
+    max_range_m: float,
+    min_travel_m: float,
+    standing_travel_m: float = 0.0,
 ) -> np.ndarray:
     """True for each of ``frags`` that moves as one rigid body with its companions.
 
@@ -283,6 +288,9 @@ def rigid_with_companions(
     more meanwhile (else the distance says nothing). Two companions at least: a walker
     passing a still point beside it keeps its distance to that point nearly constant
     for a while (moving at right angles to it), but not to two of its markers.
+
+    Also True when it has companions and none of them travels ``standing_travel_m``
+    (when positive): the body stands with the fragment.
     """
     out = np.zeros(frags.size, dtype=bool)
     if frags.size == 0:
@@ -305,7 +313,8 @@ def rigid_with_companions(
             dist = np.linalg.norm(x - y, axis=1)
             spread = max(spread, float(dist.max() - dist.min()))
             travel = max(travel, float(np.linalg.norm(x[-1] - x[0])))
-        out[i] = spread < max_range_m and travel >= min_travel_m
+        rigid = spread < max_range_m and travel >= min_travel_m
+        out[i] = rigid or bool(others.size and travel < standing_travel_m)
     return out
 
 
@@ -333,10 +342,11 @@ def assign_fragments(
     its drift, unless it stays still while they move on (see
     ``assign_still_m``) and, with ``group`` (each fragment's group), is not rigid with
     the markers of its group seen with it (``assign_rigid_range_m``, see
-    :func:`rigid_with_companions`). A body turned
-    from the lane, or creeping in a jam, moves its shoulders along the lane against its
-    centre, and a shoulder it turns about barely moves at all while the centre does;
-    a ghost the walker passes does not keep its distance to the walker's markers.
+    :func:`rigid_with_companions`) or they stand with it (``assign_standing_travel_m``).
+    A body turned from the lane, or creeping in a jam, moves its shoulders along the
+    lane against its centre, and a shoulder it turns about barely moves at all while
+    the centre does; a ghost the walker passes does not keep its distance to the
+    walker's markers.
     """
     n_frag = capture.n_fragments
     n_p = ptracks.n_participants
@@ -433,6 +443,7 @@ def assign_fragments(
                     check,
                     options.assign_rigid_range_m,
                     options.assign_rigid_min_travel_m,
+                    options.assign_standing_travel_m,
                 )
                 still[check[rigid]] = False
     # A long fragment's offset from the centre changes with the markers seen beside it

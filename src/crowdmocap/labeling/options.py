@@ -218,6 +218,12 @@ class LabelingOptions:
         that shoulder (on the trials of an independent generator, up to 0.12 point
         more samples to the right participant and no more ghosts taken; on two of
         the project's acceptance trials 0.1-0.2 point more ghosts taken).
+    assign_standing_travel_m
+        Nor is a fragment still when none of its group's markers seen with it (one at
+        least) travels this far meanwhile: the body stands with it, and its measured
+        centre only jumped as the markers seen came and went (in a jam, a centimetre
+        of travel against 5-10 cm of jumps; on an independent generator's dense oval,
+        588 samples of true markers were dropped so). 0 turns the rule off.
     """
 
     ghost_rule: str = "comotion"
@@ -287,6 +293,7 @@ class LabelingOptions:
     assign_still_ratio: float = 0.5
     assign_rigid_range_m: float = 0.03
     assign_rigid_min_travel_m: float = 0.04
+    assign_standing_travel_m: float = 0.04
 
     def __post_init__(self) -> None:
         if self.ghost_rule not in GHOST_RULES:
@@ -357,6 +364,11 @@ class LabelingOptions:
             raise ConfigError(
                 "Expected 0 <= parallel_max_crowded_share < 1 (0: never more markers "
                 f"than max_markers), but got {self.parallel_max_crowded_share!r}."
+            )
+        if not self.assign_standing_travel_m >= 0:
+            raise ConfigError(
+                f"Expected assign_standing_travel_m >= 0 (0 turns the rule off), "
+                f"but got {self.assign_standing_travel_m!r}."
             )
         if not self.name_lone_level_sd_m >= 0:
             raise ConfigError(

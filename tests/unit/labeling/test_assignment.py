@@ -6,8 +6,10 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from crowdmocap.data import Capture
+from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling._tables import SampleTable
 from crowdmocap.labeling.assignment import (
@@ -337,3 +339,36 @@ def test_a_slow_turn_about_a_shoulder_in_a_jam_keeps_the_shoulder():
     table = SampleTable.build(cap, LANE)
     passed = assign_fragments(cap, table, ptracks, LabelingOptions(), owner=owner, group=group)
     assert passed.participant.tolist() == [-1, 0, 0]
+
+
+def test_a_marker_of_a_body_standing_in_a_jam_is_not_still_when_its_centre_jumps():
+    """A walker stands in a jam for 0.5 s, its left shoulder, right shoulder and head
+    seen still (within a millimetre). Its measured centre jumps 7 cm along the lane
+    halfway, as markers seen beside them come and go. Against that centre the left
+    shoulder stays put while the centre moves: it looked like a point the walker passes
+    (an independent dense oval lost 588 samples of true markers so). None of its group's
+    markers seen with it travels 4 cm: the body stands with it, and it stays the
+    walker's. With the rule off (``assign_standing_travel_m=0``) it is nobody's. (A
+    still point a creeping walker passes, its markers moving 6 cm meanwhile, is still
+    nobody's: see the test above.)"""
+    n = 60
+    rng = np.random.default_rng(3)
+    dense = np.full((n, 3, 3), np.nan)
+    for k, (s0, d0, z) in enumerate([(1.0, 0.2, 1.4), (1.0, -0.2, 1.4), (1.0, 0.0, 1.65)]):
+        dense[:, k, :2] = LANE.from_lane(np.full(n, s0), np.full(n, d0))
+        dense[:, k, :2] += rng.uniform(-5e-4, 5e-4, (n, 2))
+        dense[:, k, 2] = z
+    centre_s = np.where(np.arange(n) < n // 2, 1.0, 1.07)
+    ptracks = ParticipantTracks(
+        centre_s[:, None], np.zeros((n, 1)), np.ones((n, 1), bool), LANE.length
+    )
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    owner = group = np.zeros(3, dtype=np.int64)
+    kept = assign_fragments(cap, table, ptracks, LabelingOptions(), owner=owner, group=group)
+    assert kept.participant[0] == 0
+    off = LabelingOptions(assign_standing_travel_m=0.0)
+    refused = assign_fragments(cap, table, ptracks, off, owner=owner, group=group)
+    assert refused.participant[0] == -1
+    with pytest.raises(ConfigError, match="assign_standing_travel_m >= 0"):
+        LabelingOptions(assign_standing_travel_m=-0.01)
