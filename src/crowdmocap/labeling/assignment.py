@@ -289,8 +289,9 @@ def rigid_with_companions(
     passing a still point beside it keeps its distance to that point nearly constant
     for a while (moving at right angles to it), but not to two of its markers.
 
-    Also True when it has companions and none of them travels ``standing_travel_m``
-    (when positive): the body stands with the fragment.
+    Also True when it has two companions or more and none of them travels
+    ``standing_travel_m`` (when positive): the body stands with the fragment. (With one
+    companion a ghost beside a standing walker's shoulder looks the same.)
     """
     out = np.zeros(frags.size, dtype=bool)
     if frags.size == 0:
@@ -314,7 +315,7 @@ def rigid_with_companions(
             spread = max(spread, float(dist.max() - dist.min()))
             travel = max(travel, float(np.linalg.norm(x[-1] - x[0])))
         rigid = spread < max_range_m and travel >= min_travel_m
-        out[i] = rigid or bool(others.size and travel < standing_travel_m)
+        out[i] = rigid or bool(others.size >= 2 and travel < standing_travel_m)
     return out
 
 

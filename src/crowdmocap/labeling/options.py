@@ -219,7 +219,7 @@ class LabelingOptions:
         more samples to the right participant and no more ghosts taken; on two of
         the project's acceptance trials 0.1-0.2 point more ghosts taken).
     assign_standing_travel_m
-        Nor is a fragment still when none of its group's markers seen with it (one at
+        Nor is a fragment still when none of its group's markers seen with it (two at
         least) travels this far meanwhile: the body stands with it, and its measured
         centre only jumped as the markers seen came and went (in a jam, a centimetre
         of travel against 5-10 cm of jumps; on an independent generator's dense oval,

@@ -346,11 +346,13 @@ def test_a_marker_of_a_body_standing_in_a_jam_is_not_still_when_its_centre_jumps
     seen still (within a millimetre). Its measured centre jumps 7 cm along the lane
     halfway, as markers seen beside them come and go. Against that centre the left
     shoulder stays put while the centre moves: it looked like a point the walker passes
-    (an independent dense oval lost 588 samples of true markers so). None of its group's
-    markers seen with it travels 4 cm: the body stands with it, and it stays the
-    walker's. With the rule off (``assign_standing_travel_m=0``) it is nobody's. (A
-    still point a creeping walker passes, its markers moving 6 cm meanwhile, is still
-    nobody's: see the test above.)"""
+    (an independent dense oval lost 588 samples of true markers so). None of the two
+    markers of its group seen with it travels 4 cm: the body stands with it, and it
+    stays the walker's. With the rule off (``assign_standing_travel_m=0``) it is
+    nobody's, and so it is with one companion only: a ghost 9 cm from a standing
+    walker's shoulder looks the same (a CroMa replay took one so, and its position
+    error rose 213 -> 351 mm). (A still point a creeping walker passes, its markers
+    moving 6 cm meanwhile, is still nobody's: see the test above.)"""
     n = 60
     rng = np.random.default_rng(3)
     dense = np.full((n, 3, 3), np.nan)
@@ -370,5 +372,10 @@ def test_a_marker_of_a_body_standing_in_a_jam_is_not_still_when_its_centre_jumps
     off = LabelingOptions(assign_standing_travel_m=0.0)
     refused = assign_fragments(cap, table, ptracks, off, owner=owner, group=group)
     assert refused.participant[0] == -1
+    cap = Capture.from_dense(dense[:, :2], ["*0", "*1"], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    owner = group = np.zeros(2, dtype=np.int64)
+    one = assign_fragments(cap, table, ptracks, LabelingOptions(), owner=owner, group=group)
+    assert one.participant[0] == -1
     with pytest.raises(ConfigError, match="assign_standing_travel_m >= 0"):
         LabelingOptions(assign_standing_travel_m=-0.01)
