@@ -438,7 +438,7 @@ def assign_fragments(
             still = stays & (own < still_limit)
             if group is not None:
                 check = np.flatnonzero(still & (owner >= 0))
-                rigid = rigid_with_companions(
+                with_body = rigid_with_companions(  # rigid, or standing with it
                     capture,
                     group,
                     check,
@@ -446,7 +446,7 @@ def assign_fragments(
                     options.assign_rigid_min_travel_m,
                     options.assign_standing_travel_m,
                 )
-                still[check[rigid]] = False
+                still[check[with_body]] = False
     # A long fragment's offset from the centre changes with the markers seen beside it
     # (the centre is theirs): its allowed drift grows with its duration.
     drift_limit = (

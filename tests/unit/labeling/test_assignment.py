@@ -346,7 +346,7 @@ def test_a_marker_of_a_body_standing_in_a_jam_is_not_still_when_its_centre_jumps
     seen still (within a millimetre). Its measured centre jumps 7 cm along the lane
     halfway, as markers seen beside them come and go. Against that centre the left
     shoulder stays put while the centre moves: it looked like a point the walker passes
-    (an independent dense oval lost 588 samples of true markers so). None of the two
+    (an independent dense oval lost 588 samples of true markers so). Neither of the two
     markers of its group seen with it travels 4 cm: the body stands with it, and it
     stays the walker's. With the rule off (``assign_standing_travel_m=0``) it is
     nobody's, and so it is with one companion only: a ghost 9 cm from a standing
