@@ -48,6 +48,7 @@ def track_extensions(
     growth_m_per_s: float = 0.2,
     max_lateral_m: float = 0.25,
     ambiguity_ratio: float = 2.0,
+    moving_m_per_s: float = 0.2,
 ) -> TrackExtensions:
     """Extend the tracks ``keep`` through the short tracks ``spare`` that continue them.
 
@@ -55,8 +56,10 @@ def track_extensions(
     one (or the spare track last added to it) was last seen, within ``distance_m``
     (plus ``growth_m_per_s`` per second of gap) along the lane of where it was and
     ``max_lateral_m`` across, and every other track, ending before it or seen when it
-    starts, lies ``ambiguity_ratio`` times farther. Spare tracks are taken in order of
-    start; each continues one track at most.
+    starts, lies ``ambiguity_ratio`` times farther. Behind a track that was walking at
+    its end (``moving_m_per_s`` or faster along the lane) the distance does not grow:
+    a walker does not step back, and a piece behind it is the follower's. Spare tracks
+    are taken in order of start; each continues one track at most.
 
     Parameters
     ----------
@@ -68,7 +71,7 @@ def track_extensions(
         Short tracks that are no ghosts (moving with the crowd, not static).
     frame_rate
         Frames per second.
-    max_gap_s, distance_m, growth_m_per_s, max_lateral_m, ambiguity_ratio
+    max_gap_s, distance_m, growth_m_per_s, max_lateral_m, ambiguity_ratio, moving_m_per_s
         See above.
 
     Returns
@@ -90,14 +93,19 @@ def track_extensions(
     end_f = last[keep].astype(np.int64)
     end_s = s_last[keep].astype(np.float64)
     end_d = d_last[keep].astype(np.float64)
+    # Walking direction at each kept track's end (0: standing, or too short to tell).
+    velocity = np.nan_to_num(tracks.end_velocity(keep, frame_rate, at_end=True))
+    heading = np.where(np.abs(velocity) >= moving_m_per_s, np.sign(velocity), 0.0)
     for c in spare[np.argsort(tracks.start[spare], kind="stable")].tolist():
         start = int(tracks.start[c])
         s_c = float(tracks.s[tracks.offset[c]])
         d_c = float(tracks.d[tracks.offset[c]])
         gap = start - end_f
         before = (gap >= 1) & (gap <= max_gap)
-        dist = np.abs(circular_difference(np.full(keep.size, s_c), end_s, period))
-        limit = distance_m + growth_m_per_s * gap / frame_rate
+        ahead = circular_difference(np.full(keep.size, s_c), end_s, period)
+        dist = np.abs(ahead)
+        behind = heading * ahead < 0
+        limit = distance_m + np.where(behind, 0.0, growth_m_per_s * gap / frame_rate)
         fits = before & (dist <= limit) & (np.abs(end_d - d_c) <= max_lateral_m)
         if not fits.any():
             continue

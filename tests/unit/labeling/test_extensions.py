@@ -64,6 +64,21 @@ def test_a_piece_between_two_walkers_extends_neither():
     assert ext.last[0] == 99
 
 
+def test_a_piece_behind_a_walking_track_is_the_followers():
+    """Track 0 walks at 0.48 m/s to s = 1.48 m (frame 99); 0.9 s later a piece of the
+    walker behind it, hidden meanwhile, shows 0.22 m back: a walker does not step back,
+    so it does not extend track 0 (it did before, and the walker's link to where it
+    reappeared 0.35 s on then needed a run). The same piece 0.22 m back behind a
+    standing track, or 0.22 m ahead of the walking one, extends it."""
+    walking = _tracks([(0, 100, 1.084, 0.004), (208, 228, 1.26, 0.0)])
+    ext = track_extensions(walking, np.array([0]), np.array([1]), RATE)
+    assert ext.last[0] == 99
+    standing = _tracks([(0, 100, 1.48, 0.0), (208, 228, 1.26, 0.0)])
+    assert track_extensions(standing, np.array([0]), np.array([1]), RATE).last[0] == 227
+    ahead = _tracks([(0, 100, 1.084, 0.004), (208, 228, 1.70, 0.0)])
+    assert track_extensions(ahead, np.array([0]), np.array([1]), RATE).last[0] == 227
+
+
 def test_link_needing_a_run_from_where_the_walker_was_last_seen_is_out_of_the_gate():
     """Track 0 walks at 0.6 m/s to s = 1.495 m (frame 99); a piece shows it stopped at
     1.5 m on frames 110-139; track 2 starts on frame 160 at 2.1 m. From the track's end
