@@ -7,7 +7,7 @@ import numpy as np
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling import LabelingOptions, label_capture
 from crowdmocap.labeling.linking import _match, estimate_participant_count
-from crowdmocap.labeling.tracks import GroupTracks
+from crowdmocap.labeling.tracks import FlowField, GroupTracks
 
 from ._metrics import score_scene
 from ._scenes import make_scene, single_file
@@ -136,6 +136,46 @@ def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
     assert either.before.tolist() == [0]
     assert either.after.tolist() == [1]
     assert either.cost[0] < 0.01
+
+
+def _standing_then_hidden(hidden_s: float) -> tuple[GroupTracks, FlowField, float]:
+    """A walker standing at s = 1 m, seen 200 frames, hidden ``hidden_s``, seen again
+    200 frames where it stood; another walker is seen all along 3 m ahead."""
+    from crowdmocap.data import Capture
+    from crowdmocap.labeling._tables import SampleTable
+    from crowdmocap.labeling.tracks import build_group_tracks
+
+    lane = CircleLane(2.0)
+    rate = 120.0
+    back = 200 + round(hidden_s * rate)
+    n = back + 200
+    dense = np.full((n, 3, 3), np.nan)
+    xy = lane.from_lane(np.full(n, 1.0), np.zeros(n))
+    dense[:200, 0, :2], dense[:200, 0, 2] = xy[:200], 1.4
+    dense[back:, 1, :2], dense[back:, 1, 2] = xy[back:], 1.4
+    dense[:, 2, :2] = lane.from_lane(np.full(n, 4.0), np.zeros(n))
+    dense[:, 2, 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], rate, units="m")
+    table = SampleTable.build(cap, lane)
+    tracks = build_group_tracks(cap, table, np.array([0, 1, 2]), 3)
+    n_s = int(lane.length // 0.5)
+    flow = FlowField(np.zeros((n // 30 + 2, n_s)), 0.25, lane.length / n_s, lane.length)
+    return tracks, flow, rate
+
+
+def test_a_walker_hidden_eleven_seconds_is_still_a_link_candidate():
+    """A walker standing hidden for 11 s in a jam (a real-oval replay hid one for 10.2 s,
+    and its track was linked to its neighbour's instead) is searched by default
+    (``link_search_gap_s`` 12 s); with the former 10 s it is no candidate."""
+    from crowdmocap.labeling.linking import score_candidates
+
+    tracks, flow, rate = _standing_then_hidden(11.0)
+    keep = np.array([0, 1, 2])
+    found = score_candidates(tracks, keep, flow, rate, LabelingOptions())
+    assert list(zip(found.before.tolist(), found.after.tolist(), strict=True)) == [(0, 1)]
+    assert found.cost[0] < 0.01
+    short = score_candidates(tracks, keep, flow, rate, LabelingOptions(link_search_gap_s=10.0))
+    assert short.before.size == 0
 
 
 def _four_tracks() -> GroupTracks:
