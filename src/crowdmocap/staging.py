@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -64,15 +64,29 @@ def staged_output(out: str | Path, *, force: bool = False) -> Iterator[Path]:
     check_output_dir(out, force=force)
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result should not be
+    # The name is known before the folder exists, so that an interrupt at any point
+    # after it is made (a Ctrl-C arrives between any two steps) still removes it.
+    staging = _free_name(parent, out.name)
+    ours = True
     try:
+        try:
+            os.mkdir(staging)  # 0o777 less the umask: the result is not private
+        except FileExistsError:
+            ours = False  # someone else's: leave it alone
+            raise
         yield staging
         _move_into_place(staging, out, force=force)
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        if ours:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _free_name(parent: Path, name: str) -> Path:
+    """A hidden, random, unused folder name beside ``parent / name``."""
+    while True:
+        candidate = parent / f".{name}.{secrets.token_hex(8)}.partial"
+        if not os.path.lexists(candidate):
+            return candidate
 
 
 def _move_into_place(staging: Path, out: Path, *, force: bool) -> None:

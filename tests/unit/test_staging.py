@@ -43,6 +43,41 @@ def test_interrupt_leaves_nothing_behind(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+def test_an_interrupt_just_after_the_folder_is_made_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C arriving right after the temporary folder is created, before anything is
+    written into it (the command-line test that interrupts "while writing" hit this
+    moment once in a full run, and left ``.out.*.partial`` behind)."""
+    import crowdmocap.staging as staging_module
+
+    real_mkdir = staging_module.os.mkdir
+
+    def mkdir_then_interrupt(path: Path, *args: object) -> None:
+        real_mkdir(path)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(staging_module.os, "mkdir", mkdir_then_interrupt)
+    with pytest.raises(KeyboardInterrupt), staged_output(tmp_path / "out"):
+        pass
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_temporary_folder_follows_the_umask(tmp_path: Path) -> None:
+    """Not private (as ``mkdtemp`` makes it): the outputs are moved into place as is."""
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        with staged_output(tmp_path / "out") as staging:
+            assert staging.name.startswith(".out.")
+            assert staging.name.endswith(".partial")
+            assert staging.stat().st_mode & 0o777 == 0o755
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "out").stat().st_mode & 0o777 == 0o755
+
+
 def test_non_empty_folder_is_refused_and_unchanged(tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
