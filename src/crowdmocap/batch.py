@@ -29,7 +29,6 @@ import hashlib
 import io
 import json
 import os
-import shutil
 import sys
 import tempfile
 import time
@@ -41,6 +40,7 @@ from typing import Any, Final, Protocol
 from crowdmocap import __version__
 from crowdmocap.config import Config
 from crowdmocap.errors import ConfigError, CrowdMocapError, InputNotFoundError, OutputExistsError
+from crowdmocap.staging import partial_folder
 
 __all__ = [
     "BATCH_CSV",
@@ -379,10 +379,7 @@ def _run_task_body(task: _Task) -> BatchRow:
                 )
             if _is_complete(old, target, task, input_sha):
                 return row("skipped", "already complete for the same input and configuration")
-        staging = Path(
-            tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=target.parent)
-        )
-        try:
+        with partial_folder(target.parent, target.name) as staging:
             staged = staging / "trial"
             outcome = task.runner(task.path, staged, config=task.config, report=task.report)
             if not staged.is_dir():
@@ -404,8 +401,6 @@ def _run_task_body(task: _Task) -> BatchRow:
                 marker["timings"] = {str(k): float(v) for k, v in outcome.items()}
             _write_json_atomic(staged / MARKER_NAME, json.loads(json.dumps(marker, default=str)))
             _install(staged, target, old)
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
     except Exception as exc:  # noqa: BLE001 - one failing trial must not stop the others
         return row("failed", _one_line(exc))
     return row("done")

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from crowdmocap.errors import OutputExistsError
 
-__all__ = ["check_output_dir", "staged_output"]
+__all__ = ["check_output_dir", "partial_folder", "staged_output"]
 
 
 def check_output_dir(out: Path, *, force: bool) -> None:
@@ -64,25 +64,36 @@ def staged_output(out: str | Path, *, force: bool = False) -> Iterator[Path]:
     check_output_dir(out, force=force)
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
-    # The name is known before the folder exists, so that an interrupt at any point
-    # after it is made (a Ctrl-C arrives between any two steps) still removes it.
-    staging = _free_name(parent, out.name)
+    with partial_folder(parent, out.name) as staging:
+        yield staging
+        _move_into_place(staging, out, force=force)
+
+
+@contextlib.contextmanager
+def partial_folder(parent: Path, name: str) -> Iterator[Path]:
+    """Make a hidden ``.NAME.<random>.partial`` folder in ``parent``; remove it on exit.
+
+    The name is chosen before the folder exists and the folder is made inside the same
+    ``try`` that removes it, so an interrupt at any point after it is made (a Ctrl-C
+    arrives between any two steps) still removes it. It is not private: it follows the
+    umask, as the outputs moved out of it should.
+    """
+    staging = _free_name(parent, name)
     ours = True
     try:
         try:
-            os.mkdir(staging)  # 0o777 less the umask: the result is not private
+            os.mkdir(staging)
         except FileExistsError:
             ours = False  # someone else's: leave it alone
             raise
         yield staging
-        _move_into_place(staging, out, force=force)
     finally:
         if ours:
             shutil.rmtree(staging, ignore_errors=True)
 
 
 def _free_name(parent: Path, name: str) -> Path:
-    """A hidden, random, unused folder name beside ``parent / name``."""
+    """A hidden, random, unused folder name for ``name`` in ``parent``."""
     while True:
         candidate = parent / f".{name}.{secrets.token_hex(8)}.partial"
         if not os.path.lexists(candidate):
