@@ -382,6 +382,7 @@ def assign_fragments(
     means = np.empty((n_frag, n_col))
     maxes = np.empty((n_frag, n_col))
     drift = np.empty((n_frag, n_col))
+    seen = np.empty((n_frag, n_col), dtype=bool)
     # Fragments in chunks of about ``chunk_samples`` samples: the per-sample
     # temporaries stay small whatever the trial's length.
     bounds = np.searchsorted(offset, np.arange(0, int(offset[-1]), chunk_samples), side="right")
@@ -398,6 +399,8 @@ def assign_fragments(
             )
             means[f0:f1, j] = np.add.reduceat(cost, local) / repeat
             maxes[f0:f1, j] = np.maximum.reduceat(cost, local)
+            measured = ptracks.measured[table.frame[rows], who].astype(np.int64)
+            seen[f0:f1, j] = np.add.reduceat(measured, local) > 0
     still = np.zeros(n_frag, dtype=bool)
     for j in range(n_col):
         # Along the lane or along the walking direction, whichever moved less (a body
@@ -421,6 +424,9 @@ def assign_fragments(
             lane_shift > options.assign_max_drift_ratio * moved
         )
         drift[:, j] = np.where(stays, np.inf, shift)
+        # Where the participant is not seen at all meanwhile, its centre is a guess
+        # along the crowd's flow: how a fragment moves against it says nothing.
+        drift[:, j] = np.where(seen[:, j] | stays, drift[:, j], 0.0)
         if owner is not None and j == k:  # the owner's column
             own = np.hypot(
                 circular_difference(

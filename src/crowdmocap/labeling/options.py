@@ -176,7 +176,8 @@ class LabelingOptions:
         more than ``assign_max_drift_m``, plus ``assign_drift_growth_m_per_s`` per second
         the fragment lasts, between its first and last sample does not move with them
         (the centre of a walker seen through changing markers moves by centimetres
-        against any one of them).
+        against any one of them). Not checked where the participant is seen on none of
+        the fragment's frames: its centre there is a guess along the crowd's flow.
     assign_max_drift_ratio, assign_min_relative_drift_m
         Neither does a fragment whose offset changes by more than
         ``assign_min_relative_drift_m`` and by more than this share of the distance the

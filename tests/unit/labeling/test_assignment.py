@@ -128,6 +128,24 @@ def test_drift_allowed_grows_with_the_fragment_duration():
         assert result.participant.tolist() == [expected], (seconds, options)
 
 
+def test_drift_against_a_centre_nobody_sees_is_no_evidence():
+    """A 0.4 s marker drifting 0.15 m against a walker's centre that moves at 0.7 m/s
+    (a real-oval replay: a left shoulder seen before its walker's first track, while
+    its centre was extrapolated along the crowd's flow). Against a measured centre it
+    is refused (0.13 m allowed); against a centre measured on none of its frames the
+    drift says nothing and it is the walker's. A static ghost beside that unseen walker
+    still stays put while the centre moves on: nobody's."""
+    cap, seen = _drifting_marker(0.4, 0.15, 0.7)
+    table = SampleTable.build(cap, LANE)
+    assert assign_fragments(cap, table, seen, LabelingOptions()).participant.tolist() == [-1]
+    unseen = ParticipantTracks(seen.s, seen.d, np.zeros_like(seen.measured), seen.period)
+    assert assign_fragments(cap, table, unseen, LabelingOptions()).participant.tolist() == [0]
+    cap, walker = _one_walker(0.25)
+    hidden = ParticipantTracks(walker.s, walker.d, np.zeros_like(walker.measured), walker.period)
+    result = assign_fragments(cap, SampleTable.build(cap, LANE), hidden, LabelingOptions())
+    assert result.participant.tolist() == [0, -1]
+
+
 def test_owner_keeps_a_turning_shoulder_but_not_a_ghost_it_passes():
     """A walker creeping at 0.1 m/s turns: over 0.5 s one of its shoulder markers goes
     from 0.05 m ahead of the centre to 0.05 m behind it (0.1 m of drift, twice what the
