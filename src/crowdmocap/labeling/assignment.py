@@ -399,8 +399,9 @@ def assign_fragments(
             )
             means[f0:f1, j] = np.add.reduceat(cost, local) / repeat
             maxes[f0:f1, j] = np.maximum.reduceat(cost, local)
-            measured = ptracks.measured[table.frame[rows], who].astype(np.int64)
-            seen[f0:f1, j] = np.add.reduceat(measured, local) > 0
+            seen[f0:f1, j] = np.logical_or.reduceat(
+                ptracks.measured[table.frame[rows], who], local
+            )
     still = np.zeros(n_frag, dtype=bool)
     for j in range(n_col):
         # Along the lane or along the walking direction, whichever moved less (a body
@@ -423,10 +424,9 @@ def assign_fragments(
         stays = (lane_shift >= options.assign_min_relative_drift_m) & (
             lane_shift > options.assign_max_drift_ratio * moved
         )
-        drift[:, j] = np.where(stays, np.inf, shift)
         # Where the participant is not seen at all meanwhile, its centre is a guess
         # along the crowd's flow: how a fragment moves against it says nothing.
-        drift[:, j] = np.where(seen[:, j] | stays, drift[:, j], 0.0)
+        drift[:, j] = np.where(stays, np.inf, np.where(seen[:, j], shift, 0.0))
         if owner is not None and j == k:  # the owner's column
             own = np.hypot(
                 circular_difference(

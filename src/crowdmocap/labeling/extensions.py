@@ -95,7 +95,7 @@ def track_extensions(
     end_d = d_last[keep].astype(np.float64)
     # Walking direction at each kept track's end (0: standing, or too short to tell).
     velocity = np.nan_to_num(tracks.end_velocity(keep, frame_rate, at_end=True))
-    heading = np.where(np.abs(velocity) >= moving_m_per_s, np.sign(velocity), 0.0)
+    direction = np.where(np.abs(velocity) >= moving_m_per_s, np.sign(velocity), 0.0)
     for c in spare[np.argsort(tracks.start[spare], kind="stable")].tolist():
         start = int(tracks.start[c])
         s_c = float(tracks.s[tracks.offset[c]])
@@ -104,7 +104,7 @@ def track_extensions(
         before = (gap >= 1) & (gap <= max_gap)
         ahead = circular_difference(np.full(keep.size, s_c), end_s, period)
         dist = np.abs(ahead)
-        behind = heading * ahead < 0
+        behind = direction * ahead < 0
         limit = distance_m + np.where(behind, 0.0, growth_m_per_s * gap / frame_rate)
         fits = before & (dist <= limit) & (np.abs(end_d - d_c) <= max_lateral_m)
         if not fits.any():
