@@ -101,6 +101,35 @@ def test_link_decisions_report_cost_and_runner_up(rng):
     assert result.info["n_links"] >= 1
 
 
+def _standing_then_hidden(
+    hidden_s: float, *, seen_after: int = 200, crowd_speed: float = 0.0
+) -> tuple[GroupTracks, FlowField, float]:
+    """A walker standing at s = 1 m, seen 200 frames, hidden ``hidden_s``, seen again
+    ``seen_after`` frames where it stood; another walker, seen all along (nobody seen at
+    all is another case), starts 3 m ahead and walks at ``crowd_speed``, the flow's
+    speed everywhere."""
+    from crowdmocap.data import Capture
+    from crowdmocap.labeling._tables import SampleTable
+    from crowdmocap.labeling.tracks import build_group_tracks
+
+    lane = CircleLane(2.0)
+    rate = 120.0
+    back = 200 + round(hidden_s * rate)
+    n = back + seen_after
+    dense = np.full((n, 3, 3), np.nan)
+    xy = lane.from_lane(np.full(n, 1.0), np.zeros(n))
+    dense[:200, 0, :2], dense[:200, 0, 2] = xy[:200], 1.4
+    dense[back:, 1, :2], dense[back:, 1, 2] = xy[back:], 1.4
+    dense[:, 2, :2] = lane.from_lane(4.0 + crowd_speed * np.arange(n) / rate, np.zeros(n))
+    dense[:, 2, 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], rate, units="m")
+    table = SampleTable.build(cap, lane)
+    tracks = build_group_tracks(cap, table, np.array([0, 1, 2]), 3)
+    n_s = int(lane.length // 0.5)
+    velocity = np.full((n // 30 + 2, n_s), crowd_speed)
+    return tracks, FlowField(velocity, 0.25, lane.length / n_s, lane.length), rate
+
+
 def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
     """A walker hidden for 2 s at the front of a jam: it stands (s = 1 m before and
     after) while the crowd's flow around it says 0.5 m/s.
@@ -109,26 +138,9 @@ def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
     is no link. Its own speed (0) predicts it exactly: ``"either"`` (the default)
     links it at almost no cost.
     """
-    from crowdmocap.data import Capture
-    from crowdmocap.labeling._tables import SampleTable
     from crowdmocap.labeling.linking import score_candidates
-    from crowdmocap.labeling.tracks import FlowField, build_group_tracks
 
-    lane = CircleLane(2.0)
-    rate = 120.0
-    n = 600
-    dense = np.full((n, 3, 3), np.nan)
-    xy = lane.from_lane(np.full(n, 1.0), np.zeros(n))
-    dense[:200, 0, :2], dense[:200, 0, 2] = xy[:200], 1.4
-    dense[440:, 1, :2], dense[440:, 1, 2] = xy[440:], 1.4
-    # Another walker seen all along (nobody seen at all is another case).
-    dense[:, 2, :2] = lane.from_lane(4.0 + 0.5 * np.arange(n) / rate, np.zeros(n))
-    dense[:, 2, 2] = 1.4
-    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], rate, units="m")
-    table = SampleTable.build(cap, lane)
-    tracks = build_group_tracks(cap, table, np.array([0, 1, 2]), 3)
-    n_s = int(lane.length // 0.5)
-    flow = FlowField(np.full((21, n_s), 0.5), 0.25, lane.length / n_s, lane.length)
+    tracks, flow, rate = _standing_then_hidden(2.0, seen_after=160, crowd_speed=0.5)
     keep = np.array([0, 1, 2])
     plain = score_candidates(tracks, keep, flow, rate, LabelingOptions(link_predictor="flow"))
     assert plain.before.size == 0
@@ -136,31 +148,6 @@ def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
     assert either.before.tolist() == [0]
     assert either.after.tolist() == [1]
     assert either.cost[0] < 0.01
-
-
-def _standing_then_hidden(hidden_s: float) -> tuple[GroupTracks, FlowField, float]:
-    """A walker standing at s = 1 m, seen 200 frames, hidden ``hidden_s``, seen again
-    200 frames where it stood; another walker is seen all along 3 m ahead."""
-    from crowdmocap.data import Capture
-    from crowdmocap.labeling._tables import SampleTable
-    from crowdmocap.labeling.tracks import build_group_tracks
-
-    lane = CircleLane(2.0)
-    rate = 120.0
-    back = 200 + round(hidden_s * rate)
-    n = back + 200
-    dense = np.full((n, 3, 3), np.nan)
-    xy = lane.from_lane(np.full(n, 1.0), np.zeros(n))
-    dense[:200, 0, :2], dense[:200, 0, 2] = xy[:200], 1.4
-    dense[back:, 1, :2], dense[back:, 1, 2] = xy[back:], 1.4
-    dense[:, 2, :2] = lane.from_lane(np.full(n, 4.0), np.zeros(n))
-    dense[:, 2, 2] = 1.4
-    cap = Capture.from_dense(dense, ["*0", "*1", "*2"], rate, units="m")
-    table = SampleTable.build(cap, lane)
-    tracks = build_group_tracks(cap, table, np.array([0, 1, 2]), 3)
-    n_s = int(lane.length // 0.5)
-    flow = FlowField(np.zeros((n // 30 + 2, n_s)), 0.25, lane.length / n_s, lane.length)
-    return tracks, flow, rate
 
 
 def test_a_walker_hidden_eleven_seconds_is_still_a_link_candidate():
