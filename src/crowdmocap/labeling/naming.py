@@ -456,6 +456,7 @@ def name_markers(
     n_iterations: int = 3,
     n_roles: int = 4,
     force: np.ndarray | None = None,
+    free_along: np.ndarray | None = None,
 ) -> Naming:
     """Name the markers of every participant.
 
@@ -478,6 +479,11 @@ def name_markers(
     force
         ``(n_fragments,)`` True for fragments that take a role even when they fit none
         well (fragments placed by the user's overrides).
+    free_along
+        ``(n_fragments,)`` True for fragments whose offset along the lane from the
+        participant's centre says nothing (placed by the order along the lane while
+        the participant is seen nowhere near: its centre there is a guess): only
+        their height and offset across the lane are read.
     """
     n_frag = capture.n_fragments
     n_p = ptracks.n_participants
@@ -499,6 +505,7 @@ def name_markers(
     template[:, :, :2] = INITIAL_TEMPLATE[:n_roles]
     misfit = np.zeros(n_frag, dtype=bool)
     keep_anyway = np.zeros(n_frag, dtype=bool) if force is None else np.asarray(force, bool)
+    along = np.ones(n_frag) if free_along is None else np.where(free_along, 0.0, 1.0)
     assigned = np.flatnonzero(participant >= 0)
     if assigned.size == 0 or n_p == 0:
         return Naming(marker, cost_out, conflict, misfit, template, direction)
@@ -569,6 +576,7 @@ def name_markers(
                 template[p],
                 keep_anyway[frags],
                 options,
+                along=along[frags],
                 profile=profile,
                 lone_log_odds=log_odds,
                 heading=heading[:, p],
@@ -737,6 +745,7 @@ def _name_participant(
     keep_anyway: np.ndarray,
     options: LabelingOptions,
     *,
+    along: FloatArray,
     profile: FloatArray,
     lone_log_odds: FloatArray,
     heading: FloatArray,
@@ -756,7 +765,9 @@ def _name_participant(
     is the participant's walking direction on every frame (see
     :func:`~crowdmocap.labeling.assignment.track_heading`): the offsets are read
     along the lane and along the walk, and each fragment and role takes the better
-    reading (a body faces one or the other).
+    reading (a body faces one or the other). ``along`` weighs each fragment's offset
+    along the lane in its cost (0 where it says nothing, see ``free_along`` of
+    :func:`name_markers`).
 
     Returns the role, cost, conflict and misfit of each of ``frags``.
     """
@@ -890,8 +901,11 @@ def _name_participant(
                 return moments[2 + j, :, None] - 2 * tt * moments[j, :, None] + tt**2
 
             # Across the lane, in height, along it.
-            cost_x = square(every, 0, 0) + z_term + square(every, 1, 2)
-            fit_x = share * square(seen_with, 0, 0) + z_term + share * square(seen_with, 1, 2)
+            cost_x = square(every, 0, 0) + z_term + along[:, None] * square(every, 1, 2)
+            fit_x = (
+                share * (square(seen_with, 0, 0) + along[:, None] * square(seen_with, 1, 2))
+                + z_term
+            )
             cost = np.minimum(cost, np.maximum(cost_x, 0.0))
             fit = np.minimum(fit, np.maximum(fit_x, 0.0))
         del readings

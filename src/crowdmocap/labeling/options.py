@@ -225,6 +225,24 @@ class LabelingOptions:
         centre only jumped as the markers seen came and went (in a jam, a centimetre
         of travel against 5-10 cm of jumps; on an independent generator's dense oval,
         588 samples of true markers were dropped so). 0 turns the rule off.
+    order_claims
+        Give a fragment nobody keeps to the one participant the order along the lane
+        puts there (see :mod:`~crowdmocap.labeling.lane_order`): it lies between the
+        walkers known nearest behind and ahead of it, exactly one participant walks
+        between those two and that one is seen on none of its frames.
+    order_clearance_m
+        The fragment lies at least this far along the lane from those two walkers.
+    order_min_crowd_speed_m_per_s
+        They walk at least this fast meanwhile (a ghost stays behind a moving crowd;
+        in a standing one nothing tells it from a marker).
+    order_travel_ratio
+        The fragment travels along the lane within this factor of their mean travel
+        (either way; a hidden walker catching up walks faster than both).
+    order_reach_s
+        A walker counts as known within this time of a frame it is seen on (its
+        centre is extrapolated along the crowd's flow that little).
+    order_min_samples
+        Shorter fragments are left alone.
     """
 
     ghost_rule: str = "comotion"
@@ -295,6 +313,12 @@ class LabelingOptions:
     assign_rigid_range_m: float = 0.03
     assign_rigid_min_travel_m: float = 0.04
     assign_standing_travel_m: float = 0.04
+    order_claims: bool = True
+    order_clearance_m: float = 0.3
+    order_min_crowd_speed_m_per_s: float = 0.15
+    order_travel_ratio: float = 2.0
+    order_reach_s: float = 0.5
+    order_min_samples: int = 3
 
     def __post_init__(self) -> None:
         if self.ghost_rule not in GHOST_RULES:
@@ -344,6 +368,8 @@ class LabelingOptions:
             "name_reappear_gap_s",
             "name_reappear_lateral_m",
             "name_reappear_height_m",
+            "order_clearance_m",
+            "order_min_crowd_speed_m_per_s",
         )
         for name in positive:
             value = getattr(self, name)
@@ -370,6 +396,18 @@ class LabelingOptions:
             raise ConfigError(
                 f"Expected assign_standing_travel_m >= 0 (0 turns the rule off), "
                 f"but got {self.assign_standing_travel_m!r}."
+            )
+        if not self.order_travel_ratio > 1:
+            raise ConfigError(
+                f"Expected order_travel_ratio > 1 (a factor either way), "
+                f"but got {self.order_travel_ratio!r}."
+            )
+        if not self.order_reach_s >= 0:
+            raise ConfigError(f"Expected order_reach_s >= 0, but got {self.order_reach_s!r}.")
+        if self.order_min_samples < 2:
+            raise ConfigError(
+                f"Expected order_min_samples >= 2 (a fragment must travel), "
+                f"but got {self.order_min_samples!r}."
             )
         if not self.name_lone_level_sd_m >= 0:
             raise ConfigError(

@@ -32,6 +32,7 @@ from crowdmocap.labeling.ghosts import (
     still_in_moving_crowd,
 )
 from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
+from crowdmocap.labeling.lane_order import claim_between_neighbours
 from crowdmocap.labeling.linking import (
     continuity_links,
     estimate_participant_count,
@@ -305,7 +306,18 @@ def label_capture(
     owner = np.where(group >= 0, owner_of_group[np.maximum(group, 0)], -1)
     assignment = assign_fragments(cap, table, ptracks, options, owner=owner, group=group)
     participant = np.where(eligible, assignment.participant, -1)
-    participant[static[np.maximum(group, 0)] & (group >= 0)] = -1
+    is_static = static[np.maximum(group, 0)] & (group >= 0)
+    participant[is_static] = -1
+    if options.order_claims and n_found == n_out:
+        # Nobody's fragments that the order along the lane gives to an unseen walker
+        # (with every participant found: a missing one has no place in the order).
+        placed = claim_between_neighbours(
+            cap, table, ptracks, participant, (participant < 0) & eligible & ~is_static,
+            options,
+        )  # fmt: skip
+        participant = np.where(placed >= 0, placed, participant)
+    else:
+        placed = np.full(n_frag, -1, dtype=np.int64)
     # Forced links / forbidden pairs on the final participants.
     # A forced link: the second fragment goes to the participant of the first (or the
     # first to the second's when only the second has one).
@@ -324,7 +336,9 @@ def label_capture(
     force = np.zeros(n_frag, dtype=bool)
     for a, b in forced:
         force[a] = force[b] = True
-    naming = name_markers(cap, table, participant, ptracks, options, force=force)
+    naming = name_markers(
+        cap, table, participant, ptracks, options, force=force, free_along=placed >= 0
+    )
     marker = naming.marker.copy()
     conflict = naming.conflict.copy()
 

@@ -268,3 +268,41 @@ def test_empty_and_ghost_only_captures():
     assert result.participants == ("P01", "P02")
     assert result.status.tolist() == [STATUS_GHOST]
     assert any(d.kind == "count" for d in result.decisions)
+
+
+def test_a_hidden_walkers_marker_is_placed_by_the_order_along_the_lane(rng):
+    """A walker hidden for the trial's first 1.5 s is seen once, 0.3-0.45 s in, by a shoulder.
+
+    Eight walkers, no other loss. The hidden one starts 0.45 m further back and
+    catches up by the time it shows, so its centre guessed back along the crowd's flow
+    lies some 0.35 m ahead of that shoulder: the assignment leaves it to nobody. It
+    lies between the two walkers around the hidden one, clear of both, and travels
+    with them: the order along the lane gives it to the hidden walker (and with the
+    rule off it is a ghost).
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(8, 10.0, rng=rng)
+    t = np.arange(s.shape[0]) / 120.0
+    s[:, 3] -= 0.45 * np.clip(1 - t / 1.5, 0, None)
+    hidden = np.zeros(s.shape, dtype=bool)
+    hidden[t < 1.5, 3] = True
+    shown = np.flatnonzero((t >= 0.3) & (t < 0.45))
+    tangent = lane.tangent(s[shown, 3])
+    left = np.stack((-tangent[:, 1], tangent[:, 0]), axis=1)
+    piece = np.column_stack(
+        (lane.from_lane(s[shown, 3], d[shown, 3]) + 0.19 * left, np.full(shown.size, 1.42))
+    )
+    scene = make_scene(s, d, rng=rng, loss=0.0, hidden=hidden, ghosts=[piece],
+                       ghost_starts=[int(shown[0])])  # fmt: skip
+    cap = scene.capture
+    piece_fragment = int(np.flatnonzero(cap.fragment_point == cap.n_points - 1)[0])
+    own = np.flatnonzero(scene.point_participant[cap.fragment_point] == 3)
+    result = label_capture(cap, lane, n_participants=8)
+    walker = result.participant[own]
+    assert np.unique(walker).size == 1
+    assert result.participant[piece_fragment] == walker[0]
+    assert result.status[piece_fragment] == STATUS_LABELED
+    assert result.marker[piece_fragment] == 1  # L
+    off = label_capture(cap, lane, n_participants=8, options=LabelingOptions(order_claims=False))
+    assert off.participant[piece_fragment] == -1
+    assert off.status[piece_fragment] == STATUS_GHOST
