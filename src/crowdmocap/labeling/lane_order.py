@@ -30,17 +30,6 @@ BoolArray = NDArray[np.bool_]
 BAND_MARGIN_M = 0.05
 
 
-def _known(measured: BoolArray, reach: int) -> BoolArray:
-    """True within ``reach`` frames of a measured frame (per participant)."""
-    if reach <= 0:
-        return measured
-    n = measured.shape[0]
-    idx = np.arange(n)[:, None]
-    last = np.maximum.accumulate(np.where(measured, idx, -n - reach - 1), axis=0)
-    nxt = np.minimum.accumulate(np.where(measured, idx, 2 * n + reach + 1)[::-1], axis=0)[::-1]
-    return np.asarray(((idx - last) <= reach) | ((nxt - idx) <= reach), dtype=bool)
-
-
 def lane_order(ptracks: ParticipantTracks) -> IntArray:
     """Rank of every participant in the single file (along increasing ``s``).
 
@@ -120,8 +109,8 @@ def claim_between_neighbours(
     n_p = ptracks.n_participants
     out = np.full(capture.n_fragments, -1, dtype=np.int64)
     frags = np.flatnonzero(candidates & (capture.fragment_length >= options.order_min_samples))
-    labeled_rows = np.flatnonzero(participant[table.fragment] >= 0)
-    if frags.size == 0 or n_p < 3 or labeled_rows.size == 0:
+    labeled = participant[table.fragment] >= 0
+    if frags.size == 0 or n_p < 3 or not labeled.any():
         return out
     rank = lane_order(ptracks)
     by_rank = np.argsort(rank)
@@ -129,12 +118,15 @@ def claim_between_neighbours(
     first, last = offset[frags], offset[frags + 1] - 1
     rows = np.stack((first, (first + last) // 2, last), axis=1)  # (k, 3) samples
     frames = table.frame[rows]
-    measured = np.asarray(ptracks.measured, dtype=bool)
-    counts = np.concatenate((np.zeros((1, n_p)), np.cumsum(measured, axis=0)))
+    # Frames measured up to each frame, per participant: the measured frames of a span.
+    n = ptracks.s.shape[0]
+    counts = np.zeros((n + 1, n_p), dtype=np.int32)
+    np.cumsum(np.asarray(ptracks.measured, dtype=bool), axis=0, out=counts[1:])
     seen = (counts[frames[:, 2] + 1] - counts[frames[:, 0]]) > 0  # (k, n_p)
-    # Known throughout: measured within the reach on its first, middle and last frame.
+    # Known throughout: measured within the reach of its first, middle and last frame.
     reach = round(options.order_reach_s * capture.frame_rate)
-    known: BoolArray = np.asarray(_known(measured, reach)[frames].all(axis=1), dtype=bool)
+    lo, hi = np.clip(frames - reach, 0, n), np.clip(frames + reach + 1, 0, n)
+    known: BoolArray = np.asarray(((counts[hi] - counts[lo]) > 0).all(axis=1), dtype=bool)
     # From the fragment to every participant's centre along the lane, (k, 3, n_p).
     rel = circular_difference(ptracks.s[frames], table.s_wrapped[rows][..., None], ptracks.period)
     rel = np.where(known[:, None, :] & np.isfinite(rel), rel, np.nan)
@@ -165,8 +157,8 @@ def claim_between_neighbours(
         (travel >= np.abs(crowd) / ratio) & (travel <= np.abs(crowd) * ratio)
     )
     # Where the trial's markers are.
-    z_lo, z_hi = np.percentile(table.z[labeled_rows], [0.5, 99.5])
-    d_lo, d_hi = np.percentile(table.d[labeled_rows], [0.5, 99.5])
+    z_lo, z_hi = np.percentile(table.z[labeled], [0.5, 99.5])
+    d_lo, d_hi = np.percentile(table.d[labeled], [0.5, 99.5])
     z, d = table.z[rows], table.d[rows]
     placed_like = (
         (z >= z_lo - BAND_MARGIN_M)
