@@ -487,12 +487,45 @@ def _match(
     return match[before] == after
 
 
+def _place_at(
+    tracks: GroupTracks,
+    g: IntArray,
+    frame: IntArray,
+    flow: FlowField | None,
+    frame_rate: float,
+    reach: int,
+) -> FloatArray:
+    """Centre of tracks ``g`` at ``frame``: measured, or followed along the flow.
+
+    Outside a track's span, its first or last centre is carried along the crowd's flow
+    to ``frame`` when that is at most ``reach`` frames away (NaN farther, or without
+    ``flow``).
+    """
+    s = tracks.s_at(g, frame)
+    first, last = tracks.start[g], tracks.stop[g] - 1
+    near = np.where(frame < first, first - frame, np.maximum(frame - last, 0))
+    outside = near > 0
+    if not outside.any():
+        return s
+    out = np.where(outside & (near > reach), np.nan, s)
+    carry = np.flatnonzero(outside & (near <= reach))
+    if carry.size and flow is not None:
+        from_frame = np.where(frame[carry] < first[carry], first[carry], last[carry])
+        out[carry] = flow.advect(s[carry], from_frame / frame_rate, frame[carry] / frame_rate)
+    elif carry.size:
+        out[carry] = np.nan
+    return out
+
+
 def _keep_single_file_order(
     tracks: GroupTracks,
     cand: LinkCandidates,
     chosen: NDArray[np.bool_],
     penalty: float,
     *,
+    flow: FlowField | None = None,
+    frame_rate: float = 120.0,
+    carry_s: float = 0.0,
     min_separation_m: float = 0.1,
     reach_m: float = 1.5,
     max_rounds: int = 5,
@@ -505,10 +538,13 @@ def _keep_single_file_order(
     ``reach_m``), make the two walkers pass each other while hidden. The crossed pair
     ``a1 -> b2``, ``a2 -> b1`` replaces them when both are candidates and together
     cost at most ``penalty`` more (walkers in single file rarely pass; each link is
-    scored alone, so the matching cannot see this).
+    scored alone, so the matching cannot see this). With ``flow``, two tracks not seen
+    together are compared where the later starts (the earlier ends) with the other's
+    centre carried along the flow for up to ``carry_s`` seconds.
     """
     chosen = chosen.copy()
     n = tracks.n_groups
+    reach = round(carry_s * frame_rate)
     row_of = {int(k): i for i, k in enumerate((cand.before * n + cand.after).tolist())}
     period = tracks.period
     for _ in range(max_rounds):
@@ -524,18 +560,21 @@ def _keep_single_file_order(
         i, j = i[keep], j[keep]
         fa = np.minimum(end_a[i], end_a[j])
         fb = np.maximum(start_b[i], start_b[j])
-        seen = (
-            (tracks.start[a[i]] <= fa)
-            & (tracks.start[a[j]] <= fa)
-            & (tracks.stop[b[i]] > fb)
-            & (tracks.stop[b[j]] > fb)
+        rel_a = circular_difference(
+            _place_at(tracks, a[i], fa, flow, frame_rate, reach),
+            _place_at(tracks, a[j], fa, flow, frame_rate, reach),
+            period,
         )
-        i, j, fa, fb = i[seen], j[seen], fa[seen], fb[seen]
-        rel_a = circular_difference(tracks.s_at(a[i], fa), tracks.s_at(a[j], fa), period)
-        rel_b = circular_difference(tracks.s_at(b[i], fb), tracks.s_at(b[j], fb), period)
+        rel_b = circular_difference(
+            _place_at(tracks, b[i], fb, flow, frame_rate, reach),
+            _place_at(tracks, b[j], fb, flow, frame_rate, reach),
+            period,
+        )
         sep_a, sep_b = np.abs(rel_a), np.abs(rel_b)
         swapped = (
-            (np.sign(rel_a) != np.sign(rel_b))
+            np.isfinite(rel_a)
+            & np.isfinite(rel_b)
+            & (np.sign(rel_a) != np.sign(rel_b))
             & (sep_a >= min_separation_m)
             & (sep_b >= min_separation_m)
             & (sep_a <= reach_m)
@@ -624,7 +663,10 @@ def link_groups(
         alone[keep] = np.where(riding_tracks(tracks, alive, keep), NO_LINK_FLOOR * cost0, cost0)
     chosen = _match(n, cand.before, cand.after, cand.cost, alone)
     if options.link_order_penalty_m > 0:
-        chosen = _keep_single_file_order(tracks, cand, chosen, options.link_order_penalty_m)
+        chosen = _keep_single_file_order(
+            tracks, cand, chosen, options.link_order_penalty_m,
+            flow=flow, frame_rate=frame_rate, carry_s=options.link_order_carry_s,
+        )  # fmt: skip
     nxt = np.full(n, -1, dtype=np.int64)
     prv = np.full(n, -1, dtype=np.int64)
     rows = np.flatnonzero(chosen)

@@ -87,6 +87,12 @@ class LabelingOptions:
         Extra cost of a link per neighbour it makes the walker pass (single file), and
         for a gap where the hidden walker would stand on another track seen there
         (:func:`~crowdmocap.labeling.linking.occupied_gaps`).
+    link_order_carry_s
+        Two chosen links that make hidden neighbours pass each other are exchanged for
+        the crossed pair (at most ``link_order_penalty_m`` dearer); where the two
+        tracks before (after) the gaps are not seen together, the one ended (not yet
+        started) is carried along the crowd's flow for up to this long to compare
+        them. 0: only tracks seen together are compared.
     link_relax_scales
         With a known participant count and too many chains, the linking is re-run with
         gates and no-link cost scaled by each of these in turn (default: none; chains
@@ -266,6 +272,7 @@ class LabelingOptions:
     link_gate_growth_m_per_s: float = 0.12
     link_no_link_cost_m: float = 0.7
     link_order_penalty_m: float = 0.5
+    link_order_carry_s: float = 2.0
     link_relax_scales: tuple[float, ...] = ()
     assign_mean_distance_m: float = 0.15
     assign_max_distance_m: float = 0.35
@@ -401,6 +408,11 @@ class LabelingOptions:
             raise ConfigError(
                 f"Expected order_travel_ratio > 1 (a factor either way), "
                 f"but got {self.order_travel_ratio!r}."
+            )
+        if not self.link_order_carry_s >= 0:
+            raise ConfigError(
+                f"Expected link_order_carry_s >= 0 (0: compare tracks seen together only), "
+                f"but got {self.link_order_carry_s!r}."
             )
         if not self.order_reach_s >= 0:
             raise ConfigError(f"Expected order_reach_s >= 0, but got {self.order_reach_s!r}.")

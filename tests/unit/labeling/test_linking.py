@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling import LabelingOptions, label_capture
 from crowdmocap.labeling.linking import _match, estimate_participant_count
@@ -208,6 +210,52 @@ def test_links_swapping_neighbours_are_undone():
         True,
         False,
     ]
+
+
+def test_swapped_neighbours_never_seen_together_again_are_compared_along_the_flow():
+    """Two walkers 0.5 m apart (tracks 0 ahead, 1 behind, frames 0-99) come back one
+    after the other: track 3 on frames 200-299 where the one behind walks, track 2
+    from frame 330 where the one ahead does (a 24-person real-oval replay: two
+    neighbours hidden 4 and 8 s, exchanged for 11 s). The links 0 -> 3 and 1 -> 2
+    swap them, but 3 and 2 are never seen together: carried along the crowd's flow
+    (1.2 m/s) for the 31 frames between, track 3 lies 0.5 m behind track 2, and the
+    crossed pair replaces them. Without the flow they cannot be compared."""
+    from crowdmocap.labeling.linking import LinkCandidates, _keep_single_file_order
+
+    start = np.array([0, 0, 330, 200])
+    s0 = np.array([1.0, 0.5, 4.3, 2.5])
+    tracks = GroupTracks(
+        start=start,
+        stop=start + 100,
+        offset=np.arange(5) * 100,
+        s=np.concatenate([s0[g] + 0.01 * np.arange(100) for g in range(4)]),
+        d=np.zeros(400),
+        count=np.full(400, 4),
+        n_samples=np.full(4, 400),
+        period=LANE.length,
+    )
+    n_s = 40
+    flow = FlowField(np.full((20, n_s), 1.2), 0.25, LANE.length / n_s, LANE.length)
+    cand = LinkCandidates(
+        before=np.array([0, 1, 0, 1]),
+        after=np.array([3, 2, 2, 3]),
+        cost=np.array([0.1, 0.1, 0.3, 0.3]),
+        gap_s=np.array([100, 230, 230, 100]) / 120,
+    )
+    chosen = np.array([True, True, False, False])
+    carried = _keep_single_file_order(
+        tracks, cand, chosen, 0.5, flow=flow, frame_rate=120.0, carry_s=2.0
+    )
+    assert carried.tolist() == [False, False, True, True]
+    with pytest.raises(ConfigError, match="link_order_carry_s"):
+        LabelingOptions(link_order_carry_s=-1.0)
+    for kwargs in ({}, {"flow": flow, "carry_s": 0.2}):  # no flow; 24 frames < 31
+        assert _keep_single_file_order(tracks, cand, chosen, 0.5, **kwargs).tolist() == [
+            True,
+            True,
+            False,
+            False,
+        ]
 
 
 def test_links_keeping_the_order_are_left_alone():
