@@ -54,7 +54,7 @@ from crowdmocap.reconstruction._windows import WindowSums
 from crowdmocap.reconstruction.calibration import Calibration, calibrate, fill_ends_in_turn
 from crowdmocap.reconstruction.gaps import find_gaps, gap_frames
 from crowdmocap.reconstruction.lane_fill import extend_ends, fill_lane, unwrap_along_lane
-from crowdmocap.reconstruction.lone_runs import reread_lone_runs
+from crowdmocap.reconstruction.lone_runs import jumping_lone_runs, reread_lone_runs
 from crowdmocap.reconstruction.marker_centres import (
     anchor_centres,
     combine_centres,
@@ -103,6 +103,12 @@ LONE_WINDOW_S = 3.0
 LONE_TOLERANCE = 0.25
 #: ... when at least this many seconds with two or more markers give the level.
 LONE_REFERENCE_S = 1.0
+#: Two lone runs at most ``LONE_JUMP_GAP_S`` apart whose centres lie more than
+#: ``LONE_JUMP_M`` apart across the lane: the shorter is dropped when at most
+#: ``LONE_JUMP_MAX_S`` long (:func:`.lone_runs.jumping_lone_runs`).
+LONE_JUMP_GAP_S = 0.25
+LONE_JUMP_M = 0.15
+LONE_JUMP_MAX_S = 0.5
 #: Default method: bridging uncertainty (m per second of gap) allowed to a lone island
 #: along the lane, and the factor on ``track_tolerance`` allowed across it (a lone
 #: right marker, with its gait sway, lies up to 0.14 m across a long gap's bridge).
@@ -435,7 +441,15 @@ def _estimate_default(
             tolerance=LONE_TOLERANCE,
         )  # fmt: skip
         checks["lone_relabeled_samples"] = n_lone
-        if n_lone:
+        jumps = jumping_lone_runs(
+            centres, visible, lane, max_gap=round(LONE_JUMP_GAP_S * fr),
+            max_jump=LONE_JUMP_M, max_length=round(LONE_JUMP_MAX_S * fr),
+        )  # fmt: skip
+        checks["lone_jump_samples"] = int(jumps.sum())
+        if jumps.any():
+            visible = visible & ~jumps
+            centres = np.where(jumps[..., None], np.nan, centres)
+        if n_lone or jumps.any():
             centre = combine_centres(centres, visible, horizontal, vertical)
     if options.anchor_decay_s > 0:
         centre = anchor_centres(

@@ -27,7 +27,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["reread_lone_runs"]
+__all__ = ["jumping_lone_runs", "reread_lone_runs"]
 
 
 def _lone_run_ids(lone_marker: IntArray) -> tuple[IntArray, IntArray, IntArray]:
@@ -152,3 +152,66 @@ def reread_lone_runs(
     pick = change[ids]
     out[t[pick], p[pick], m[pick]] = implied[pick, best[ids[pick]]]
     return out, int(pick.sum())
+
+
+def jumping_lone_runs(
+    centres: FloatArray,
+    visible: BoolArray,
+    lane: Lane,
+    *,
+    max_gap: int,
+    max_jump: float,
+    max_length: int,
+) -> BoolArray:
+    """Samples of lone runs that jump across the lane from the next or previous one.
+
+    Two lone runs of one participant at most ``max_gap`` frames apart, with nothing
+    seen between them, whose implied centres (at the end of the first and the start
+    of the second) lie more than ``max_jump`` apart across the lane cannot both be
+    named right: nobody steps that far sideways so fast (on real-oval replays, an
+    inner right shoulder seen alone for 5 frames, named the left one, 0.1 s before the
+    left one came back alone: 0.3 m apart). Neither has another marker to be checked
+    against, so the shorter one, when at most ``max_length`` frames long, is dropped.
+
+    Parameters
+    ----------
+    centres
+        ``(n, P, M, 3)`` centres the markers imply.
+    visible
+        ``(n, P, M)`` kept markers.
+    lane
+        The lane.
+    max_gap, max_jump, max_length
+        See above (frames, metres, frames).
+
+    Returns
+    -------
+    BoolArray
+        ``(n, P, M)`` True for the samples to drop.
+    """
+    n, n_part, _ = visible.shape
+    drop = np.zeros(visible.shape, dtype=bool)
+    count = visible.sum(axis=2)
+    lone_marker = np.where(count == 1, np.argmax(visible, axis=2), -1).T  # (P, n)
+    _, first, stop = _lone_run_ids(lone_marker)
+    if first.size < 2:
+        return drop
+    part, t0, t1 = first // n, first % n, (stop - 1) % n
+    marker = lone_marker.ravel()[first]
+    # Consecutive runs of one participant with no frame seen between them.
+    seen = np.concatenate((np.zeros((1, n_part), np.int64), np.cumsum(count > 0, axis=0)))
+    a, b = np.arange(first.size - 1), np.arange(1, first.size)
+    pair = (part[a] == part[b]) & (t0[b] - t1[a] - 1 <= max_gap)
+    pair &= seen[t0[b], part[a]] - seen[t1[a] + 1, part[a]] == 0
+    a, b = a[pair], b[pair]
+    if a.size == 0:
+        return drop
+    _, d_end = lane.to_lane(centres[t1[a], part[a], marker[a], :2])
+    _, d_start = lane.to_lane(centres[t0[b], part[b], marker[b], :2])
+    jump = np.abs(d_start - d_end) > max_jump
+    length = stop - first
+    shorter = np.where(length[a[jump]] <= length[b[jump]], a[jump], b[jump])
+    shorter = shorter[length[shorter] <= max_length]
+    for r in shorter.tolist():
+        drop[t0[r] : t1[r] + 1, part[r], marker[r]] = True
+    return drop

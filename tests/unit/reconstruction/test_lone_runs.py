@@ -122,3 +122,44 @@ def test_shoulder_correction_needs_both_shoulders(oval):
     np.testing.assert_array_equal(fixed, alpha)
     fixed = shoulder_corrected(alpha, ms.positions, ("H", "A", "B", "N"), frame_rate=100.0)
     np.testing.assert_array_equal(fixed, alpha)
+
+
+def _two_runs(jump: float, gap: int, lengths: tuple[int, int] = (5, 34)) -> np.ndarray:
+    """Implied centres of one walker: a lone L run, ``gap`` empty frames, another lone L
+    run ``jump`` m further out across the lane (circle lane, radius 2 m)."""
+    from crowdmocap.geometry.lane import CircleLane
+
+    lane = CircleLane(2.0)
+    n = 200
+    centres = np.full((n, 1, 4, 3), np.nan)
+    a0 = 10
+    b0 = a0 + lengths[0] + gap
+    s = 0.01 * np.arange(n)
+    for (f0, length), d in (((a0, lengths[0]), jump), ((b0, lengths[1]), 0.0)):
+        frames = np.arange(f0, f0 + length)
+        centres[frames, 0, L, :2] = lane.from_lane(s[frames], np.full(length, d))
+        centres[frames, 0, L, 2] = 1.0
+    return centres
+
+
+def test_the_shorter_of_two_lone_runs_jumping_across_the_lane_is_dropped():
+    """A 5-frame lone run, 12 frames before a 34-frame one whose implied centre lies
+    0.3 m across the lane from it: the short one is dropped. Nothing is dropped for a
+    0.1 m step (sway), a gap over ``max_gap``, or two runs both over ``max_length``."""
+    from crowdmocap.geometry.lane import CircleLane
+    from crowdmocap.reconstruction.lone_runs import jumping_lone_runs
+
+    lane = CircleLane(2.0)
+    kw = {"max_gap": 30, "max_jump": 0.15, "max_length": 60}
+    centres = _two_runs(0.3, 12)
+    drop = jumping_lone_runs(centres, np.isfinite(centres[..., 0]), lane, **kw)
+    assert np.flatnonzero(drop[:, 0, L]).tolist() == list(range(10, 15))
+    assert drop.sum() == 5
+    for centres in (_two_runs(0.1, 12), _two_runs(0.3, 31), _two_runs(0.3, 12, (61, 70))):
+        visible = np.isfinite(centres[..., 0])
+        assert not jumping_lone_runs(centres, visible, lane, **kw).any()
+    # A marker seen between the two runs (a third run) breaks the pair up.
+    centres = _two_runs(0.3, 12)
+    centres[20, 0, H] = centres[27, 0, L] + [0, 0, 0.2]
+    visible = np.isfinite(centres[..., 0])
+    assert not jumping_lone_runs(centres, visible, lane, **kw)[:, 0, L].any()

@@ -102,6 +102,7 @@ def test_clean_trial_is_left_alone():
         "dropped_samples": 0,
         "far_from_track_samples": 0,
         "lone_relabeled_samples": 0,
+        "lone_jump_samples": 0,
         "lone_island_frames": 0,
     }
     assert report_off.marker_check is None
