@@ -446,9 +446,9 @@ def _estimate_default(
             max_jump=LONE_JUMP_M, max_length=round(LONE_JUMP_MAX_S * fr),
         )  # fmt: skip
         checks["lone_jump_samples"] = int(jumps.sum())
-        if jumps.any():
-            visible = visible & ~jumps
-            centres = np.where(jumps[..., None], np.nan, centres)
+        if jumps.any():  # (fresh arrays of the marker check, as above)
+            visible[jumps] = False
+            centres[jumps] = np.nan
         if n_lone or jumps.any():
             centre = combine_centres(centres, visible, horizontal, vertical)
     if options.anchor_decay_s > 0:
