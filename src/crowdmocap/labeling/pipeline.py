@@ -17,7 +17,7 @@ from crowdmocap.data import (
 )
 from crowdmocap.errors import ConfigError, InvalidDataError
 from crowdmocap.geometry.lane import Lane
-from crowdmocap.labeling._tables import IntArray, SampleTable
+from crowdmocap.labeling._tables import IntArray, SampleTable, circular_difference
 from crowdmocap.labeling.assignment import (
     absorb_leftovers,
     assign_fragments,
@@ -454,6 +454,29 @@ def label_capture(
                 "fragment almost as close to another participant",
             )
         )
+    by_order = np.flatnonzero(labeled & (placed >= 0) & (placed == participant))
+    if by_order.size:
+        middle = (cap.fragment_offset[by_order] + cap.fragment_offset[by_order + 1] - 1) // 2
+        off_guess = np.abs(
+            circular_difference(
+                table.s_wrapped[middle],
+                ptracks.s[table.frame[middle], placed[by_order]],
+                ptracks.period,
+            )
+        )
+        for f, cost in zip(by_order.tolist(), off_guess.tolist(), strict=True):
+            decisions.append(
+                Decision(
+                    "assign",
+                    (f,),
+                    float(cost),
+                    None,
+                    pname.get(int(participant[f])),
+                    "fragment given by the order along the lane: the one participant "
+                    "between the walkers known around it, unseen meanwhile (cost: its "
+                    "distance along the lane from that participant's guessed centre, metres)",
+                )
+            )
     for f in np.flatnonzero(lone_static).tolist():
         decisions.append(
             Decision(

@@ -303,6 +303,11 @@ def test_a_hidden_walkers_marker_is_placed_by_the_order_along_the_lane(rng):
     assert result.participant[piece_fragment] == walker[0]
     assert result.status[piece_fragment] == STATUS_LABELED
     assert result.marker[piece_fragment] == 1  # L
+    # Listed for review, with how far the guessed centre was (some 0.35 m).
+    (review,) = [d for d in result.decisions if "given by the order" in d.detail]
+    assert review.kind == "assign"
+    assert review.fragments == (piece_fragment,)
+    assert 0.25 < review.cost < 0.45
     off = label_capture(cap, lane, n_participants=8, options=LabelingOptions(order_claims=False))
     assert off.participant[piece_fragment] == -1
     assert off.status[piece_fragment] == STATUS_GHOST
