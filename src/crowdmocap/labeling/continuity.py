@@ -115,20 +115,25 @@ def continuation_pairs(
     dist = 0.5 * (np.linalg.norm(forward, axis=1) + np.linalg.norm(backward, axis=1))
     limit = max_distance_m * (1.0 + gap / max_gap)
 
-    # Each side's best and runner-up.
-    def best_of(owner: IntArray) -> tuple[IntArray, FloatArray]:
+    # Each side's best and runner-up. A runner-up in sequence with the best (starting
+    # after the best continuation ends, or ending before the best predecessor starts)
+    # is no rival: it may continue the same marker in turn.
+    def best_of(owner: IntArray, partner: IntArray, after: bool) -> tuple[IntArray, FloatArray]:
         order = np.lexsort((dist, owner))
         sorted_owner = owner[order]
         group = np.flatnonzero(np.r_[True, sorted_owner[1:] != sorted_owner[:-1]])
         rank = np.arange(order.size) - np.repeat(group, np.diff(np.r_[group, order.size]))
         best = np.full(k, -1, dtype=np.int64)
         best[sorted_owner[rank == 0]] = order[rank == 0]
+        top = partner[best[owner]]
+        in_turn = start[partner] >= stop[top] if after else stop[partner] <= start[top]
+        rival = (best[owner] != np.arange(owner.size)) & ~in_turn
         second = np.full(k, np.inf)
-        second[sorted_owner[rank == 1]] = dist[order[rank == 1]]
+        np.minimum.at(second, owner[rival], dist[rival])
         return best, second
 
-    best_f, second_f = best_of(f)
-    best_g, second_g = best_of(g)
+    best_f, second_f = best_of(f, g, after=False)
+    best_g, second_g = best_of(g, f, after=True)
     fi = np.flatnonzero(best_f >= 0)
     pair = best_f[fi]
     gi = g[pair]

@@ -75,6 +75,32 @@ def test_continuation_needs_a_clear_winner():
     assert np.all(out == -1)
 
 
+def test_a_marker_resuming_twice_in_a_row_is_one_chain():
+    """A marker lost 8 frames resumes for 3 frames, is lost 4 more and resumes again
+    (a real-oval replay: a left shoulder seen alone for 4 s, then so; both resumptions
+    within centimetres of where it was heading, so each looked like the other's rival
+    and the lone part, left out of the chain, was named N).
+
+    The later piece starts after the earlier one ends: it may continue it in turn, and
+    is no rival. 0 -> 1 -> 2 is one chain. Two pieces starting together (the clear
+    winner test above) stay rivals.
+    """
+    n = 200
+    x = np.arange(n) / RATE
+    walk = np.column_stack((x, np.zeros(n), np.full(n, 1.4)))
+    dense = np.full((n, 3, 3), np.nan)
+    dense[:100, 0] = walk[:100]
+    dense[108:111, 1] = walk[108:111]
+    dense[115:, 2] = walk[115:]
+    cap = _capture(dense)
+    out = continuations(cap, np.arange(cap.n_fragments), max_gap_s=0.25, max_distance_m=0.05)
+    point = cap.fragment_point
+    first = {int(p): int(np.flatnonzero(point == p)[0]) for p in range(3)}
+    assert out[first[1]] == first[0]
+    assert out[first[2]] == first[1]
+    assert out[first[0]] == -1
+
+
 def _three_walkers_on_an_oval(
     drift_times: list[float], drift_m: list[float]
 ) -> tuple[np.ndarray, np.ndarray, OvalLane]:
