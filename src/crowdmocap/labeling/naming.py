@@ -26,6 +26,7 @@ from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, circular_difference
 from crowdmocap.labeling.assignment import ParticipantTracks, track_heading
 from crowdmocap.labeling.continuity import continuations, reappearances
+from crowdmocap.labeling.head_side import side_by_the_head
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.role_swaps import free_roles, swap_overlapping_chains
 
@@ -33,6 +34,14 @@ __all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
 
 #: Initial template (lateral offset to the left, height above the shoulders) per role
 #: H, L, R, N.
+#: :func:`~crowdmocap.labeling.head_side.side_by_the_head`: a misfit fragment within
+#: this of the head's template height is read as the head; a shoulder seen with it
+#: for this long is renamed when another role's offset from the head fits within
+#: ``HEAD_SIDE_MATCH_M`` and its own misses by ``HEAD_SIDE_MISMATCH_M``.
+HEAD_HEIGHT_MATCH_M = 0.06
+HEAD_SIDE_OVERLAP_S = 0.1
+HEAD_SIDE_MATCH_M = 0.08
+HEAD_SIDE_MISMATCH_M = 0.15
 INITIAL_TEMPLATE = np.array([[0.0, 0.2], [0.19, 0.0], [-0.2, 0.0], [-0.1, 0.02]])
 
 
@@ -977,6 +986,15 @@ def _name_participant(
                     stops,
                 )
                 conflict &= marker < 0
+            if n_roles == 4:
+                # A head refused beside a shoulder chain named on the wrong side.
+                head_like = np.abs(m_z - template[0, 1]) < HEAD_HEIGHT_MATCH_M
+                overlap = max(2, round(HEAD_SIDE_OVERLAP_S * capture.frame_rate))
+                marker, misfit = side_by_the_head(
+                    marker, misfit, head_like, lat, frame_row, lengths, chain, template,
+                    starts, stops, min_overlap=overlap,
+                    match_m=HEAD_SIDE_MATCH_M, mismatch_m=HEAD_SIDE_MISMATCH_M,
+                )  # fmt: skip
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]
         role_row = marker[local]
