@@ -59,7 +59,9 @@ def continuation_pairs(
     ``max_gap_s``, as the extrapolation drifts). Both must choose each other, and the
     next best candidate of either must lie ``ambiguity_ratio`` times farther: two
     markers of one body are 0.1 m apart or more, an interrupted one resumes within
-    centimetres.
+    centimetres. A candidate in sequence with the best one (starting after the best
+    continuation ends, ending before the best predecessor starts) is no rival: the
+    marker may resume twice in a row.
 
     Parameters
     ----------

@@ -199,7 +199,8 @@ def jumping_lone_runs(
     part, t0, t1 = first // n, first % n, (stop - 1) % n
     marker = lone_marker.ravel()[first]
     # Consecutive runs of one participant with no frame seen between them.
-    seen = np.concatenate((np.zeros((1, n_part), np.int64), np.cumsum(count > 0, axis=0)))
+    seen = np.zeros((n + 1, n_part), dtype=np.int32)
+    np.cumsum(count > 0, axis=0, out=seen[1:])
     a, b = np.arange(first.size - 1), np.arange(1, first.size)
     pair = (part[a] == part[b]) & (t0[b] - t1[a] - 1 <= max_gap)
     pair &= seen[t0[b], part[a]] - seen[t1[a] + 1, part[a]] == 0
