@@ -44,8 +44,6 @@ def side_by_the_head(
     misfit: np.ndarray,
     head_like: np.ndarray,
     lat: FloatArray,
-    frame_row: IntArray,
-    lengths: IntArray,
     chain: IntArray,
     template: FloatArray,
     starts: IntArray,
@@ -75,11 +73,7 @@ def side_by_the_head(
         ``(k,)`` True for fragments at the head's height.
     lat
         ``(n_rows,)`` offset across the lane of each sample from the body centre
-        (the rows fragment by fragment, ``lengths`` each).
-    frame_row
-        ``(n_rows,)`` frame of each sample.
-    lengths
-        ``(k,)`` samples of each fragment.
+        (the rows fragment by fragment, each on consecutive frames).
     chain
         ``(k,)`` chain of each fragment (fragments continuing one another).
     template
@@ -99,22 +93,22 @@ def side_by_the_head(
     heads = np.flatnonzero(misfit & head_like)
     if heads.size == 0:
         return marker, misfit
+    # A fragment's samples lie on consecutive frames: rows are offsets from its start.
+    lengths = stops - starts
     begin = np.concatenate(([0], np.cumsum(lengths)))
     expected = template[list(SHOULDERS), 0] - template[HEAD, 0]
     for f in heads.tolist():
-        rows_f = np.arange(begin[f], begin[f + 1])
         seen_with = np.flatnonzero(
             np.isin(marker, SHOULDERS) & (starts < stops[f]) & (stops > starts[f])
         )
         fits = []
         for g in seen_with.tolist():
-            rows_g = np.arange(begin[g], begin[g + 1])
-            common, i_f, i_g = np.intersect1d(
-                frame_row[rows_f], frame_row[rows_g], assume_unique=True, return_indices=True
-            )
-            if common.size < min_overlap:
+            lo, hi = max(starts[f], starts[g]), min(stops[f], stops[g])
+            if hi - lo < min_overlap:
                 continue
-            offset = float(np.median(lat[rows_g[i_g]] - lat[rows_f[i_f]]))
+            at_g = lat[begin[g] + lo - starts[g] : begin[g] + hi - starts[g]]
+            at_f = lat[begin[f] + lo - starts[f] : begin[f] + hi - starts[f]]
+            offset = float(np.median(at_g - at_f))
             miss = np.abs(offset - expected)
             held = SHOULDERS.index(int(marker[g]))
             best = int(np.argmin(miss))

@@ -991,7 +991,7 @@ def _name_participant(
                 head_like = np.abs(m_z - template[0, 1]) < HEAD_HEIGHT_MATCH_M
                 overlap = max(2, round(HEAD_SIDE_OVERLAP_S * capture.frame_rate))
                 marker, misfit = side_by_the_head(
-                    marker, misfit, head_like, lat, frame_row, lengths, chain, template,
+                    marker, misfit, head_like, lat, chain, template,
                     starts, stops, min_overlap=overlap,
                     match_m=HEAD_SIDE_MATCH_M, mismatch_m=HEAD_SIDE_MISMATCH_M,
                 )  # fmt: skip

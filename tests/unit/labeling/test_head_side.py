@@ -19,7 +19,6 @@ def _scene(shoulder_from_head: float, role: int, blocker: int = 0):
     lengths = np.array([100, 30] + ([blocker] if blocker else []))
     starts = np.array([0, 40] + ([45] if blocker else []))
     stops = starts + lengths
-    frame_row = np.concatenate([np.arange(a, b) for a, b in zip(starts, stops, strict=True)])
     lat = np.concatenate(
         [np.full(100, 0.05), np.full(30, 0.05 - shoulder_from_head)]
         + ([np.full(blocker, 0.3)] if blocker else [])
@@ -28,7 +27,7 @@ def _scene(shoulder_from_head: float, role: int, blocker: int = 0):
     misfit = np.array([False, True] + ([False] if blocker else []))
     head_like = np.array([False, True] + ([False] if blocker else []))
     chain = np.arange(lengths.size)
-    return (marker, misfit, head_like, lat, frame_row, lengths, chain, TEMPLATE, starts, stops)
+    return (marker, misfit, head_like, lat, chain, TEMPLATE, starts, stops)
 
 
 def test_a_left_shoulder_named_n_is_renamed_by_the_head_seen_with_it():
