@@ -5,17 +5,20 @@ centimetres of where it was going; two markers of one body are 10 cm apart or mo
 Naming uses this to name a fragment with the one it continues, linking to join two
 groups of one walker that a ghost made overlap. A walker seen through one marker,
 hidden entirely, then seen through one marker again at the same height and place across
-the lane is most likely seen through the same marker (:func:`reappearances`).
+the lane is most likely seen through the same marker (:func:`reappearances`). A
+fragment that nobody keeps but that continues (or is continued by) a participant's
+marker is that participant's (:func:`claim_continuations`).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray
 
-__all__ = ["continuation_pairs", "continuations", "reappearances"]
+__all__ = ["claim_continuations", "continuation_pairs", "continuations", "reappearances"]
 
 
 def continuations(
@@ -147,6 +150,87 @@ def continuation_pairs(
     out[fi[ok]] = gi[ok]
     far[fi[ok]] = dist[pair[ok]]
     return out, far
+
+
+def claim_continuations(
+    capture: Capture,
+    participant: IntArray,
+    candidates: NDArray[np.bool_],
+    *,
+    max_gap_s: float,
+    max_distance_m: float,
+) -> tuple[IntArray, FloatArray]:
+    """Give fragments nobody keeps to the participant whose marker they continue.
+
+    The assignment compares a fragment with a participant's centre; where the walker
+    is seen through that fragment alone, the centre is only a guess along the crowd's
+    flow (a walker who stops while the crowd creeps on leaves it behind). But a
+    fragment that starts where a marker of the participant was heading a few frames
+    after it was lost (:func:`continuation_pairs`, mutual and unambiguous among all
+    the fragments of the capture) is that marker seen again. Claims pass along chains
+    of continuations (lost and found again several times), both forwards and
+    backwards in time; a candidate between two fragments of different participants
+    is left alone.
+
+    Parameters
+    ----------
+    capture
+        The capture.
+    participant
+        ``(n_fragments,)`` participant of every fragment, -1 for none.
+    candidates
+        ``(n_fragments,)`` fragments that may be claimed (nobody's, not ruled a ghost).
+    max_gap_s, max_distance_m
+        As for :func:`continuation_pairs`.
+
+    Returns
+    -------
+    claimed
+        ``(n_fragments,)`` the participant claiming each fragment, -1 for none.
+    distance
+        ``(n_fragments,)`` how far apart (m) the two extrapolated ends met, NaN for
+        fragments not claimed.
+    """
+    n_frag = participant.size
+    claimed = np.full(n_frag, -1, dtype=np.int64)
+    distance = np.full(n_frag, np.nan)
+    frags = np.flatnonzero((participant >= 0) | candidates)
+    if frags.size < 2 or not candidates.any():
+        return claimed, distance
+    previous, far = continuation_pairs(
+        capture, frags, max_gap_s=max_gap_s, max_distance_m=max_distance_m
+    )
+    later = np.flatnonzero(previous >= 0)
+    pairs = np.column_stack((frags[previous[later]], frags[later]))  # (earlier, later)
+    if pairs.size == 0:
+        return claimed, distance
+    met = far[later]
+    owner = participant.copy()
+    open_ = candidates & (participant < 0)
+    # A chain of k pieces needs k - 1 rounds; each round moves every claim one step.
+    for _ in range(pairs.shape[0]):
+        take = np.full(n_frag, -1, dtype=np.int64)
+        clash = np.zeros(n_frag, dtype=bool)
+        cost = np.full(n_frag, np.nan)
+        # Each fragment continues one and is continued by one at most: a candidate is
+        # reached at most once per direction, so a clash is the two directions disagreeing.
+        for src, dst in ((0, 1), (1, 0)):
+            who = owner[pairs[:, src]]
+            to = pairs[:, dst]
+            go = (who >= 0) & open_[to]
+            to, who = to[go], who[go]
+            clash[to[(take[to] >= 0) & (take[to] != who)]] = True
+            take[to] = who
+            cost[to] = met[go]
+        new = np.flatnonzero((take >= 0) & ~clash)
+        if new.size == 0:
+            break
+        owner[new] = take[new]
+        claimed[new] = take[new]
+        distance[new] = cost[new]
+        open_[new] = False
+        open_[clash] = False
+    return claimed, distance
 
 
 def reappearances(

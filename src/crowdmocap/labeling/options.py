@@ -236,6 +236,13 @@ class LabelingOptions:
         puts there (see :mod:`~crowdmocap.labeling.lane_order`): it lies between the
         walkers known nearest behind and ahead of it, exactly one participant walks
         between those two and that one is seen on none of its frames.
+    continuation_claims
+        Give a fragment nobody keeps to the participant whose marker it resumes
+        (starting within ``name_continuity_gap_s`` of a fragment's end, within
+        ``name_continuity_distance_m`` of where it was heading, see
+        :func:`~crowdmocap.labeling.continuity.claim_continuations`), or which resumes
+        it: a walker who stops while hidden is left behind by the centre the
+        assignment guesses along the crowd's flow.
     order_clearance_m
         The fragment lies at least this far along the lane from those two walkers.
     order_min_crowd_speed_m_per_s
@@ -321,6 +328,7 @@ class LabelingOptions:
     assign_rigid_min_travel_m: float = 0.04
     assign_standing_travel_m: float = 0.04
     order_claims: bool = True
+    continuation_claims: bool = True
     order_clearance_m: float = 0.3
     order_min_crowd_speed_m_per_s: float = 0.15
     order_travel_ratio: float = 2.0

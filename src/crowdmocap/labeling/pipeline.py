@@ -23,6 +23,7 @@ from crowdmocap.labeling.assignment import (
     assign_fragments,
     build_participant_tracks,
 )
+from crowdmocap.labeling.continuity import claim_continuations
 from crowdmocap.labeling.extensions import track_extensions
 from crowdmocap.labeling.ghosts import (
     implausible_fragments,
@@ -318,6 +319,17 @@ def label_capture(
         participant = np.where(placed >= 0, placed, participant)
     else:
         placed = np.full(n_frag, -1, dtype=np.int64)
+    if options.continuation_claims:
+        # Nobody's fragments that resume a participant's marker where it was heading.
+        resumed, resumed_at = claim_continuations(
+            cap, participant, (participant < 0) & eligible & ~is_static,
+            max_gap_s=options.name_continuity_gap_s,
+            max_distance_m=options.name_continuity_distance_m,
+        )  # fmt: skip
+        participant = np.where(resumed >= 0, resumed, participant)
+    else:
+        resumed = np.full(n_frag, -1, dtype=np.int64)
+        resumed_at = np.full(n_frag, np.nan)
     # Forced links / forbidden pairs on the final participants.
     # A forced link: the second fragment goes to the participant of the first (or the
     # first to the second's when only the second has one).
@@ -477,6 +489,19 @@ def label_capture(
                     "distance along the lane from that participant's guessed centre, metres)",
                 )
             )
+    by_continuation = np.flatnonzero(labeled & (resumed >= 0) & (resumed == participant))
+    for f in by_continuation.tolist():
+        decisions.append(
+            Decision(
+                "assign",
+                (f,),
+                float(resumed_at[f]),
+                None,
+                pname.get(int(participant[f])),
+                "fragment nobody keeps that resumes a marker of this participant where "
+                "it was heading (cost: distance of the two extrapolated ends, metres)",
+            )
+        )
     for f in np.flatnonzero(lone_static).tolist():
         decisions.append(
             Decision(

@@ -21,7 +21,7 @@ from crowdmocap.data import STATUS_LABELED, Capture
 from crowdmocap.geometry.lane import CircleLane, OvalLane
 from crowdmocap.labeling import label_capture
 from crowdmocap.labeling._tables import SampleTable
-from crowdmocap.labeling.continuity import continuations
+from crowdmocap.labeling.continuity import claim_continuations, continuations
 from crowdmocap.labeling.grouping import group_fragments
 from crowdmocap.labeling.options import LabelingOptions
 
@@ -99,6 +99,75 @@ def test_a_marker_resuming_twice_in_a_row_is_one_chain():
     assert out[first[1]] == first[0]
     assert out[first[2]] == first[1]
     assert out[first[0]] == -1
+
+
+def _resuming_pieces() -> tuple[Capture, dict[int, int]]:
+    """One marker walking at 1 m/s in five pieces with gaps of 3-5 frames, and a
+    marker 0.3 m to its side seen throughout (another walker's). Returns the capture
+    and the fragment of each point."""
+    n = 260
+    x = np.arange(n) / RATE
+    walk = np.column_stack((x, np.zeros(n), np.full(n, 1.4)))
+    dense = np.full((n, 6, 3), np.nan)
+    for k, (a, b) in enumerate(((0, 50), (54, 100), (103, 150), (155, 200), (204, 260))):
+        dense[a:b, k] = walk[a:b]
+    dense[:, 5] = walk + np.array([0.0, 0.3, 0.0])
+    cap = _capture(dense)
+    return cap, {int(p): int(np.flatnonzero(cap.fragment_point == p)[0]) for p in range(6)}
+
+
+def test_claims_follow_a_chain_of_resumptions_both_ways():
+    """The middle piece is participant 0's; the pieces before and after are nobody's.
+
+    Each resumes where the one before was heading: the claims pass along the chain,
+    forwards and backwards (two steps each way), and the marker beside them, seen
+    throughout and continuing nothing, stays with its own participant.
+    """
+    cap, frag = _resuming_pieces()
+    participant = np.full(cap.n_fragments, -1)
+    participant[frag[2]] = 0
+    participant[frag[5]] = 1
+    candidates = participant < 0
+    claimed, distance = claim_continuations(
+        cap, participant, candidates, max_gap_s=0.25, max_distance_m=0.05
+    )
+    assert [int(claimed[frag[p]]) for p in range(6)] == [0, 0, -1, 0, 0, -1]
+    # Straight walking: the extrapolated ends meet (noise-free) exactly.
+    assert np.allclose(distance[[frag[p] for p in (0, 1, 3, 4)]], 0.0, atol=1e-9)
+    assert np.isnan(distance[frag[2]])
+
+
+def test_claims_need_a_candidate_and_agreeing_ends():
+    """A piece that may not be claimed (ruled a ghost) stops the chain; a piece between
+    two participants' fragments is claimed by neither; a marker resuming 10 cm off
+    where it was heading is nobody's."""
+    cap, frag = _resuming_pieces()
+    participant = np.full(cap.n_fragments, -1)
+    participant[frag[0]] = 0
+    candidates = participant < 0
+    candidates[frag[2]] = False
+    claimed, _ = claim_continuations(
+        cap, participant, candidates, max_gap_s=0.25, max_distance_m=0.05
+    )
+    assert [int(claimed[frag[p]]) for p in range(5)] == [-1, 0, -1, -1, -1]
+    participant[frag[4]] = 1  # 0 ... 4 of another participant: 3 is between 1's and 0's
+    candidates = participant < 0
+    claimed, _ = claim_continuations(
+        cap, participant, candidates, max_gap_s=0.25, max_distance_m=0.05
+    )
+    # Piece 2 is reached from both ends with different owners in the second round.
+    assert claimed[frag[2]] == -1
+    assert claimed[frag[1]] == 0 and claimed[frag[3]] == 1
+    n = 120
+    x = np.arange(n) / RATE
+    dense = np.full((n, 2, 3), np.nan)
+    dense[:60, 0] = np.column_stack((x, np.zeros(n), np.full(n, 1.4)))[:60]
+    dense[63:, 1] = np.column_stack((x, np.full(n, 0.1), np.full(n, 1.4)))[63:]
+    off = _capture(dense)
+    claimed, _ = claim_continuations(
+        off, np.array([0, -1]), np.array([False, True]), max_gap_s=0.25, max_distance_m=0.05
+    )
+    assert claimed.tolist() == [-1, -1]
 
 
 def _three_walkers_on_an_oval(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crowdmocap.data import STATUS_GHOST, STATUS_LABELED
+from crowdmocap.data import STATUS_GHOST, STATUS_LABELED, Capture
 from crowdmocap.geometry.lane import CircleLane, Lane
 from crowdmocap.labeling import LabelingOptions, label_capture
 
@@ -309,5 +309,62 @@ def test_a_hidden_walkers_marker_is_placed_by_the_order_along_the_lane(rng):
     assert review.fragments == (piece_fragment,)
     assert 0.25 < review.cost < 0.45
     off = label_capture(cap, lane, n_participants=8, options=LabelingOptions(order_claims=False))
+    assert off.participant[piece_fragment] == -1
+    assert off.status[piece_fragment] == STATUS_GHOST
+
+
+def test_a_stopped_walkers_resuming_shoulder_is_claimed_by_continuity(rng):
+    """A walker is hidden for the trial's last 0.95 s but for its left shoulder, which is
+    lost 3 frames as the walker slows from 0.9 to 0.1 m/s (the crowd walks on).
+
+    The walker's centre, guessed along the crowd's flow, runs ahead of the resumed
+    shoulder, so the assignment leaves it to nobody, and the order along the lane
+    does not place a point that stays while its neighbours walk on. It resumes where
+    the walker's L was heading, though: it is the walker's L (listed for review),
+    and with the rule off a ghost.
+    """
+    lane = CircleLane(2.0)
+    s, d = single_file(8, 10.0, rng=rng)
+    t = np.arange(s.shape[0]) / 120.0
+    stop = int(np.flatnonzero(t >= 9.05)[0])
+    s[stop:, 3] = s[stop - 1, 3] + 0.1 * (t[stop:] - t[stop - 1])
+    hidden = np.zeros(s.shape, dtype=bool)
+    hidden[stop:, 3] = True
+    scene = make_scene(s, d, rng=rng, loss=0.0, hidden=hidden)
+    dense = scene.capture.dense()
+    own_l = int(np.flatnonzero((scene.point_participant == 3) & (scene.point_marker == 1))[0])
+    piece = np.full((s.shape[0], 1, 3), np.nan)
+
+    def frame_at(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tangent = lane.tangent(s[k, 3])
+        return (
+            lane.from_lane(s[k, 3], d[k, 3]),
+            tangent,
+            np.stack((-tangent[:, 1], tangent[:, 0]), axis=1),
+        )
+
+    centre, tangent, left = frame_at(np.array([stop - 1]))
+    offset = dense[stop - 1, own_l, :2] - centre[0]
+    forward, lateral = float(offset @ tangent[0]), float(offset @ left[0])
+    centre, tangent, left = frame_at(np.arange(stop + 3, s.shape[0]))
+    piece[stop + 3 :, 0, :2] = centre + forward * tangent + lateral * left
+    piece[stop + 3 :, 0, 2] = dense[stop - 1, own_l, 2]
+    dense = np.concatenate((dense, piece), axis=1)
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], 120.0, units="m")
+    piece_fragment = int(np.flatnonzero(cap.fragment_point == cap.n_points - 1)[0])
+    own = np.flatnonzero(scene.point_participant[cap.fragment_point[:-1]] == 3)
+    result = label_capture(cap, lane, n_participants=8)
+    walker = result.participant[own]
+    assert np.unique(walker).size == 1
+    assert result.participant[piece_fragment] == walker[0]
+    assert result.status[piece_fragment] == STATUS_LABELED
+    assert result.marker[piece_fragment] == 1  # L
+    (review,) = [d for d in result.decisions if "resumes a marker" in d.detail]
+    assert review.kind == "assign"
+    assert review.fragments == (piece_fragment,)
+    assert 0.0 <= review.cost < 0.05
+    off = label_capture(
+        cap, lane, n_participants=8, options=LabelingOptions(continuation_claims=False)
+    )
     assert off.participant[piece_fragment] == -1
     assert off.status[piece_fragment] == STATUS_GHOST
