@@ -157,7 +157,8 @@ def test_claims_need_a_candidate_and_agreeing_ends():
     )
     # Piece 2 is reached from both ends with different owners in the second round.
     assert claimed[frag[2]] == -1
-    assert claimed[frag[1]] == 0 and claimed[frag[3]] == 1
+    assert claimed[frag[1]] == 0
+    assert claimed[frag[3]] == 1
     n = 120
     x = np.arange(n) / RATE
     dense = np.full((n, 2, 3), np.nan)
