@@ -28,6 +28,7 @@ from crowdmocap.labeling.assignment import ParticipantTracks, track_heading
 from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.head_side import side_by_the_head
 from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.pair_distances import rename_by_pair_distances
 from crowdmocap.labeling.role_swaps import free_roles, swap_overlapping_chains
 
 __all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
@@ -42,6 +43,12 @@ HEAD_HEIGHT_MATCH_M = 0.06
 HEAD_SIDE_OVERLAP_S = 0.1
 HEAD_SIDE_MATCH_M = 0.08
 HEAD_SIDE_MISMATCH_M = 0.15
+#: Distances between markers seen together (:mod:`.pair_distances`): a pair missing
+#: its roles' distance by ``PAIR_MISMATCH_M`` is checked, and a fragment renamed to a
+#: role that fits every marker seen with it within ``PAIR_MATCH_M`` (R and N are
+#: 7-8 cm apart, the other pairs 0.29-0.44 m on the project's replays).
+PAIR_MISMATCH_M = 0.1
+PAIR_MATCH_M = 0.05
 INITIAL_TEMPLATE = np.array([[0.0, 0.2], [0.19, 0.0], [-0.2, 0.0], [-0.1, 0.02]])
 
 
@@ -994,6 +1001,11 @@ def _name_participant(
                     marker, misfit, head_like, lat, chain, template,
                     starts, stops, min_overlap=overlap,
                     match_m=HEAD_SIDE_MATCH_M, mismatch_m=HEAD_SIDE_MISMATCH_M,
+                )  # fmt: skip
+                # A name whose distance to a marker seen with it misfits their roles.
+                marker = rename_by_pair_distances(
+                    capture, frags, marker, template, w_inf, cost,
+                    mismatch_m=PAIR_MISMATCH_M, match_m=PAIR_MATCH_M, interchangeable=(2, 3),
                 )  # fmt: skip
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]

@@ -1,0 +1,239 @@
+"""Roles checked against the distances between markers seen together.
+
+Two markers of one body keep their distance whichever way it faces: the two right
+shoulder markers R and N are 7-8 cm apart, a shoulder and the head or the other
+shoulder 0.3-0.4 m. A shoulder seen alone for a while as its walker steps across the
+lane (0.25 m in a second in the dense real-oval trials) is easily named on the wrong
+side from its offset across the lane; the few frames it shares with another marker of
+the body say which it is. :func:`rename_by_pair_distances` renames a fragment whose
+distance to a marker seen with it does not fit their two roles when another, free role
+fits all the markers it is seen with.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.labeling._tables import FloatArray, IntArray
+
+__all__ = ["co_visible_distances", "rename_by_pair_distances"]
+
+
+def co_visible_distances(
+    capture: Capture, frags: IntArray
+) -> tuple[IntArray, IntArray, FloatArray, IntArray]:
+    """Every pair of ``frags`` seen on a common frame, with their mean 3-D distance.
+
+    Returns
+    -------
+    a, b
+        Local indices (into ``frags``) of the two fragments, ``a < b``.
+    distance
+        Mean distance (m) over the common frames.
+    n_common
+        Number of common frames.
+    """
+    start = capture.fragment_start[frags]
+    stop = capture.fragment_stop[frags]
+    k = frags.size
+    if k < 2:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, np.zeros(0), empty
+    # Fragments sorted by start: the partners of i start before i stops.
+    order = np.argsort(start, kind="stable")
+    s_sorted = start[order]
+    last = np.searchsorted(s_sorted, stop[order], side="left")  # exclusive
+    first = np.arange(k) + 1
+    counts = np.maximum(last - first, 0)
+    i = np.repeat(np.arange(k), counts)
+    j = np.repeat(first, counts) + (
+        np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    )
+    a, b = order[i], order[j]
+    lo = np.maximum(start[a], start[b])
+    hi = np.minimum(stop[a], stop[b])
+    keep = hi > lo
+    a, b, lo, hi = a[keep], b[keep], lo[keep], hi[keep]
+    n_common = (hi - lo).astype(np.int64)
+    if a.size == 0:
+        return a, b, np.zeros(0), n_common
+    pair = np.repeat(np.arange(a.size), n_common)
+    frame = np.repeat(lo, n_common) + (
+        np.arange(n_common.sum()) - np.repeat(np.cumsum(n_common) - n_common, n_common)
+    )
+    head = capture.fragment_offset[frags]
+    rows_a = head[a][pair] + frame - start[a][pair]
+    rows_b = head[b][pair] + frame - start[b][pair]
+    dist = np.linalg.norm(capture.samples[rows_a] - capture.samples[rows_b], axis=1)
+    mean = np.bincount(pair, dist, minlength=a.size) / n_common
+    swap = a > b
+    a, b = np.where(swap, b, a), np.where(swap, a, b)
+    return a.astype(np.int64), b.astype(np.int64), mean, n_common
+
+
+def _role_distances(template: FloatArray, interchangeable: tuple[int, int] | None) -> FloatArray:
+    """``(n_roles, n_roles, 4)`` the distances two fragments named so may have.
+
+    The template's distance between the two roles, or with interchangeable roles any
+    of the distances between the two pairs of roles they may be (never a role with
+    itself); padded with inf.
+    """
+    n_roles = template.shape[0]
+    between = np.linalg.norm(template[:, None, :] - template[None, :, :], axis=-1)
+    kinds = [[r] for r in range(n_roles)]
+    if interchangeable is not None:
+        r, n = interchangeable
+        kinds[r] = kinds[n] = [r, n]
+    out = np.full((n_roles, n_roles, 4), np.inf)
+    for x in range(n_roles):
+        for y in range(n_roles):
+            values = [between[i, j] for i in kinds[x] for j in kinds[y] if i != j]
+            out[x, y, : len(values)] = values
+    return out
+
+
+def rename_by_pair_distances(
+    capture: Capture,
+    frags: IntArray,
+    marker: IntArray,
+    template: FloatArray,
+    support: FloatArray,
+    cost: FloatArray,
+    *,
+    mismatch_m: float,
+    match_m: float,
+    min_common: int = 2,
+    min_support: float = 24,
+    interchangeable: tuple[int, int] | None = None,
+) -> IntArray:
+    """Rename fragments whose distance to a marker seen with them misfits their roles.
+
+    A pair of named fragments seen together whose mean distance differs from the
+    distance of their roles in ``template`` by more than ``mismatch_m`` holds a
+    misnamed fragment when they share ``min_common`` frames or more. The one of the two
+    with less ``support`` (apart from those frames; at most half the other's, which
+    must be ``min_support`` or more) takes the cheapest
+    (``cost``) of the other roles that no other fragment holds over its span and that
+    fit (within ``match_m``) every named fragment seen with it; if none does, both
+    keep their names (the weaker may be a ghost beside a marker, whose name must not
+    move the marker's). Roles ``interchangeable`` (R and N, 7-8 cm apart) are taken for
+    either: a misfit between them is no reason, nor is one of them a remedy for the
+    other.
+
+    Parameters
+    ----------
+    capture
+        The capture.
+    frags
+        ``(k,)`` the participant's fragments.
+    marker
+        ``(k,)`` their roles (-1 for none).
+    template
+        ``(n_roles, 3)`` the participant's template: lateral offset, height, forward
+        offset of each role (the distances between its rows are the body's).
+    support
+        ``(k,)`` how much evidence each name rests on (e.g. samples seen with other
+        markers): the weaker name gives way.
+    cost
+        ``(k, n_roles)`` the naming's cost of each role (height and offsets): of the
+        roles that fit the distances, the cheapest is taken (the head and a shoulder
+        are both 0.3 m from the other shoulder; their heights differ).
+    mismatch_m, match_m
+        How far a distance may miss its roles' before a pair is checked, and how close
+        a new role must fit.
+    min_common, min_support
+        Frames a pair must share, and the support the stronger name needs.
+    interchangeable
+        Two roles that a pair check does not tell apart.
+
+    Returns
+    -------
+    IntArray
+        ``(k,)`` the roles, renamed where the distances say so.
+    """
+    marker = marker.copy()
+    a, b, dist, n_common = co_visible_distances(capture, frags)
+    named = (marker[a] >= 0) & (marker[b] >= 0)
+    a, b, dist, n_common = a[named], b[named], dist[named], n_common[named]
+    if a.size == 0:
+        return marker
+    allowed = _role_distances(template, interchangeable)
+    n_roles = template.shape[0]
+    kin = np.eye(n_roles, dtype=bool)
+    if interchangeable is not None:
+        kin[interchangeable[0], interchangeable[1]] = kin[
+            interchangeable[1], interchangeable[0]
+        ] = True
+    starts = capture.fragment_start[frags]
+    stops = capture.fragment_stop[frags]
+
+    def miss(d: FloatArray, role_f: IntArray | int, role_g: IntArray) -> FloatArray:
+        """How far each distance is from the nearest one the two roles allow."""
+        return np.abs(np.asarray(d)[..., None] - allowed[role_f, role_g]).min(axis=-1)
+
+    for p in np.flatnonzero(miss(dist, marker[a], marker[b]) > mismatch_m).tolist():
+        fa, fb = int(a[p]), int(b[p])
+        if miss(dist[p : p + 1], marker[fa], marker[[fb]])[0] <= mismatch_m:
+            continue  # mended by an earlier rename
+        # Only the weaker name gives way, and only to a clearly stronger one (its
+        # support apart from the pair's common frames): a ghost named beside a marker
+        # must not rename the marker.
+        own = support[[fa, fb]] - n_common[p]
+        if n_common[p] < min_common or own.max() < min_support or own.min() > own.max() / 2:
+            continue
+        f = fa if own[0] < own[1] else fb
+        mates = np.concatenate((b[a == f], a[b == f]))
+        d_mates = np.concatenate((dist[a == f], dist[b == f]))
+        held = (marker >= 0) & (starts < stops[f]) & (stops > starts[f])
+        held[f] = False
+        taken = np.zeros(n_roles, dtype=bool)
+        taken[marker[held]] = True
+        errors = np.array(
+            [
+                np.inf
+                if taken[role] or kin[role, marker[f]]
+                else float(miss(d_mates, role, marker[mates]).max())
+                for role in range(n_roles)
+            ]
+        )
+        fits = errors < match_m
+        if fits.any():
+            marker[f] = int(np.argmin(np.where(fits, cost[f], np.inf)))
+    return marker
+    n_roles = template.shape[0]
+    role_dist = np.linalg.norm(template[:, None, :] - template[None, :, :], axis=-1)
+    same = np.eye(n_roles, dtype=bool)
+    if interchangeable is not None:
+        r, n = interchangeable
+        role_dist[r, r] = role_dist[n, n] = role_dist[r, n]
+        same[r, n] = same[n, r] = True
+    starts = capture.fragment_start[frags]
+    stops = capture.fragment_stop[frags]
+    misfit = np.abs(dist - role_dist[marker[a], marker[b]]) > mismatch_m
+    for p in np.flatnonzero(misfit).tolist():
+        fa, fb = int(a[p]), int(b[p])
+        if marker[fa] < 0 or marker[fb] < 0:
+            continue
+        if abs(dist[p] - role_dist[marker[fa], marker[fb]]) <= mismatch_m:
+            continue  # mended by an earlier rename
+        for f in sorted((fa, fb), key=lambda x: support[x]):
+            mates = np.concatenate((b[a == f], a[b == f]))
+            d_mates = np.concatenate((dist[a == f], dist[b == f]))
+            ok = marker[mates] >= 0
+            mates, d_mates = mates[ok], d_mates[ok]
+            held = (marker >= 0) & (starts < stops[f]) & (stops > starts[f])
+            held[f] = False
+            taken = np.zeros(n_roles, dtype=bool)
+            taken[marker[held]] = True
+            best, best_err = -1, np.inf
+            for role in range(n_roles):
+                if taken[role] or same[role, marker[f]]:
+                    continue
+                err = np.abs(d_mates - role_dist[role, marker[mates]]).max()
+                if err < match_m and err < best_err:
+                    best, best_err = role, err
+            if best >= 0:
+                marker[f] = best
+                break
+    return marker

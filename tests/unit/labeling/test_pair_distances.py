@@ -1,0 +1,88 @@
+"""Roles checked against the distances between markers seen together (pair_distances).
+
+The scene of a real-oval replay (20_2 from 30 s, seed 4): a walker stepping 0.25 m
+across the lane in a second is seen through its left shoulder alone, which its
+offset across the lane names R; it shares three frames with the walker's N, 0.3 m
+away, where R would be 8 cm away. Only L fits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.labeling.pair_distances import co_visible_distances, rename_by_pair_distances
+
+RATE = 120.0
+H, L, R, N = range(4)
+#: Lateral offset (left), height, forward offset of H, L, R, N (the scenes' skeleton).
+TEMPLATE = np.array([[0.0, 0.22, 0.03], [0.19, 0.0, 0.0], [-0.2, 0.0, -0.01], [-0.1, 0.03, 0.02]])
+#: Naming costs that prefer the head for everything (only the distances decide).
+HEAD_FIRST = np.tile([0.0, 1.0, 2.0, 3.0], (4, 1))
+
+
+def _capture(pieces: list[tuple[int, int, tuple[float, float, float]]]) -> Capture:
+    """One point per piece: ``(first, stop, offset)`` walking 1 m/s along x."""
+    n = max(stop for _, stop, _ in pieces)
+    x = np.arange(n) / RATE
+    dense = np.full((n, len(pieces), 3), np.nan)
+    for k, (a, b, offset) in enumerate(pieces):
+        dense[a:b, k] = np.column_stack((x, np.zeros(n), np.full(n, 1.4)))[a:b] + offset
+    return Capture.from_dense(dense, [f"*{k}" for k in range(len(pieces))], RATE, units="m")
+
+
+def test_co_visible_pairs_and_their_distances():
+    """Three pieces: 0 and 1 share frames 50-59 at 0.3 m, 1 and 2 share 100-119 at
+    0.08 m, 0 and 2 share nothing."""
+    cap = _capture([(0, 60, (0, 0, 0)), (50, 120, (0, 0.3, 0)), (100, 200, (0, 0.38, 0))])
+    a, b, dist, n_common = co_visible_distances(cap, np.arange(cap.n_fragments))
+    got = sorted(
+        zip(a.tolist(), b.tolist(), np.round(dist, 6).tolist(), n_common.tolist(), strict=True)
+    )
+    assert got == [(0, 1, 0.3, 10), (1, 2, 0.08, 20)]
+
+
+def test_a_shoulder_named_r_03_m_from_n_is_renamed_l():
+    """N seen on frames 0-99 (with R beside it, 8 cm away, on 0-49); the lone shoulder
+    named R on 97-199 lies 0.29 m from N on their three common frames. L fits, and so
+    does the head (0.30 m from R, which N may be): the naming cost (its height) picks
+    L; a cost preferring the head would pick the head."""
+    cap = _capture([(0, 100, (0, -0.1, 0.03)), (0, 50, (0, -0.18, 0)), (97, 200, (0, 0.19, 0))])
+    marker = np.array([N, R, R])
+    support = np.array([100.0, 50.0, 3.0])
+    by_height = np.tile([0.5, 0.2, 0.1, 0.3], (3, 1))  # a shoulder's height: H costly
+    for cost, role in ((by_height, L), (HEAD_FIRST[:3], H)):
+        out = rename_by_pair_distances(
+            cap, np.arange(3), marker, TEMPLATE, support, cost,
+            mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
+        )  # fmt: skip
+        assert out.tolist() == [N, R, role]
+    # L held meanwhile by another fragment (a point beside the shoulder): L is taken and
+    # the head misfits that point, so no free role fits and the names stay.
+    held = _capture([*[(0, 100, (0, -0.1, 0.03)), (0, 50, (0, -0.18, 0))], (97, 200, (0, 0.19, 0)),
+                     (150, 200, (0, 0.19, 0.001))])  # fmt: skip
+    out = rename_by_pair_distances(
+        held, np.arange(4), np.array([N, R, R, L]), TEMPLATE, np.array([100.0, 50, 3, 50]),
+        np.tile([9.0, 0.2, 0.1, 0.3], (4, 1)),
+        mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
+    )  # fmt: skip
+    assert out.tolist() == [N, R, R, L]
+
+
+def test_the_weaker_name_gives_way_and_r_n_are_interchangeable():
+    """A ghost named N 6 cm from a well-supported L: the ghost fits no free role, and
+    the L, the stronger name, is not moved to R to suit it. R and N seen together
+    8 cm apart are left alone however they are named."""
+    cap = _capture([(0, 200, (0, 0.19, 0)), (80, 90, (0, 0.13, 0.0))])
+    out = rename_by_pair_distances(
+        cap, np.arange(2), np.array([L, N]), TEMPLATE, np.array([200.0, 10.0]), HEAD_FIRST,
+        mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
+    )  # fmt: skip
+    assert out.tolist() == [L, N]
+    pair = _capture([(0, 100, (0, -0.2, 0)), (0, 100, (0, -0.12, 0.02))])
+    for names in ([R, N], [N, R]):
+        out = rename_by_pair_distances(
+            pair, np.arange(2), np.array(names), TEMPLATE, np.array([100.0, 100.0]),
+            HEAD_FIRST, mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
+        )  # fmt: skip
+        assert out.tolist() == names
