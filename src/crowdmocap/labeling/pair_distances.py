@@ -162,9 +162,8 @@ def rename_by_pair_distances(
     n_roles = template.shape[0]
     kin = np.eye(n_roles, dtype=bool)
     if interchangeable is not None:
-        kin[interchangeable[0], interchangeable[1]] = kin[
-            interchangeable[1], interchangeable[0]
-        ] = True
+        r, n = interchangeable
+        kin[r, n] = kin[n, r] = True
     starts = capture.fragment_start[frags]
     stops = capture.fragment_stop[frags]
 
@@ -200,40 +199,4 @@ def rename_by_pair_distances(
         fits = errors < match_m
         if fits.any():
             marker[f] = int(np.argmin(np.where(fits, cost[f], np.inf)))
-    return marker
-    n_roles = template.shape[0]
-    role_dist = np.linalg.norm(template[:, None, :] - template[None, :, :], axis=-1)
-    same = np.eye(n_roles, dtype=bool)
-    if interchangeable is not None:
-        r, n = interchangeable
-        role_dist[r, r] = role_dist[n, n] = role_dist[r, n]
-        same[r, n] = same[n, r] = True
-    starts = capture.fragment_start[frags]
-    stops = capture.fragment_stop[frags]
-    misfit = np.abs(dist - role_dist[marker[a], marker[b]]) > mismatch_m
-    for p in np.flatnonzero(misfit).tolist():
-        fa, fb = int(a[p]), int(b[p])
-        if marker[fa] < 0 or marker[fb] < 0:
-            continue
-        if abs(dist[p] - role_dist[marker[fa], marker[fb]]) <= mismatch_m:
-            continue  # mended by an earlier rename
-        for f in sorted((fa, fb), key=lambda x: support[x]):
-            mates = np.concatenate((b[a == f], a[b == f]))
-            d_mates = np.concatenate((dist[a == f], dist[b == f]))
-            ok = marker[mates] >= 0
-            mates, d_mates = mates[ok], d_mates[ok]
-            held = (marker >= 0) & (starts < stops[f]) & (stops > starts[f])
-            held[f] = False
-            taken = np.zeros(n_roles, dtype=bool)
-            taken[marker[held]] = True
-            best, best_err = -1, np.inf
-            for role in range(n_roles):
-                if taken[role] or same[role, marker[f]]:
-                    continue
-                err = np.abs(d_mates - role_dist[role, marker[mates]]).max()
-                if err < match_m and err < best_err:
-                    best, best_err = role, err
-            if best >= 0:
-                marker[f] = best
-                break
     return marker

@@ -352,7 +352,7 @@ def test_a_stopped_walkers_resuming_shoulder_is_claimed_by_continuity(rng):
     dense = np.concatenate((dense, piece), axis=1)
     cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], 120.0, units="m")
     piece_fragment = int(np.flatnonzero(cap.fragment_point == cap.n_points - 1)[0])
-    own = np.flatnonzero(scene.point_participant[cap.fragment_point[:-1]] == 3)
+    own = np.flatnonzero(np.append(scene.point_participant, -1)[cap.fragment_point] == 3)
     result = label_capture(cap, lane, n_participants=8)
     walker = result.participant[own]
     assert np.unique(walker).size == 1
