@@ -21,16 +21,18 @@ __all__ = ["co_visible_distances", "rename_by_pair_distances"]
 
 
 def co_visible_distances(
-    capture: Capture, frags: IntArray
+    capture: Capture, frags: IntArray, *, max_frames: int = 16
 ) -> tuple[IntArray, IntArray, FloatArray, IntArray]:
     """Every pair of ``frags`` seen on a common frame, with their mean 3-D distance.
+
+    The mean is taken over at most ``max_frames`` of the common frames, evenly spread.
 
     Returns
     -------
     a, b
         Local indices (into ``frags``) of the two fragments, ``a < b``.
     distance
-        Mean distance (m) over the common frames.
+        Mean distance (m) over (up to ``max_frames`` of) the common frames.
     n_common
         Number of common frames.
     """
@@ -58,15 +60,17 @@ def co_visible_distances(
     n_common = (hi - lo).astype(np.int64)
     if a.size == 0:
         return a, b, np.zeros(0), n_common
-    pair = np.repeat(np.arange(a.size), n_common)
-    frame = np.repeat(lo, n_common) + (
-        np.arange(n_common.sum()) - np.repeat(np.cumsum(n_common) - n_common, n_common)
-    )
+    # A body's distances barely change: up to ``max_frames`` common frames, evenly
+    # spread, give the mean.
+    n_used = np.minimum(n_common, max_frames)
+    pair = np.repeat(np.arange(a.size), n_used)
+    rank = np.arange(n_used.sum()) - np.repeat(np.cumsum(n_used) - n_used, n_used)
+    frame = np.repeat(lo, n_used) + rank * np.repeat(n_common, n_used) // np.repeat(n_used, n_used)
     head = capture.fragment_offset[frags]
     rows_a = head[a][pair] + frame - start[a][pair]
     rows_b = head[b][pair] + frame - start[b][pair]
     dist = np.linalg.norm(capture.samples[rows_a] - capture.samples[rows_b], axis=1)
-    mean = np.bincount(pair, dist, minlength=a.size) / n_common
+    mean = np.bincount(pair, dist, minlength=a.size) / n_used
     swap = a > b
     a, b = np.where(swap, b, a), np.where(swap, a, b)
     return a.astype(np.int64), b.astype(np.int64), mean, n_common
