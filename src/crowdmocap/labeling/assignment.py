@@ -412,18 +412,21 @@ def assign_fragments(
         shift = np.minimum(lane_shift, np.abs(walk_end - walk_start))
         # A marker that stays put while the participant moves on (a ghost standing
         # where a slow walker passes) drifts about as far as the walker moves.
-        moved = np.abs(
-            circular_difference(
-                ptracks.s[table.frame[offset[1:] - 1], cand[:, j]],
-                ptracks.s[table.frame[offset[:-1]], cand[:, j]],
-                ptracks.period,
-            )
+        travel = circular_difference(
+            ptracks.s[table.frame[offset[1:] - 1], cand[:, j]],
+            ptracks.s[table.frame[offset[:-1]], cand[:, j]],
+            ptracks.period,
         )
-        moved = np.where(np.isfinite(moved), moved, 0.0)
+        travel = np.where(np.isfinite(travel), travel, 0.0)
+        moved = np.abs(travel)
         # (Along the lane: standing still is no matter of where a body faces.)
         stays = (lane_shift >= options.assign_min_relative_drift_m) & (
             lane_shift > options.assign_max_drift_ratio * moved
         )
+        # Where the participant is seen on none of the fragment's frames, a point that
+        # gets ahead of the centre guessed along the flow is no point left behind: the
+        # walker went faster than the guess.
+        stays &= seen[:, j] | ((lane_end - lane_start) * travel <= 0)
         # Where the participant is not seen at all meanwhile, its centre is a guess
         # along the crowd's flow: how a fragment moves against it says nothing.
         drift[:, j] = np.where(stays, np.inf, np.where(seen[:, j], shift, 0.0))

@@ -188,7 +188,10 @@ class LabelingOptions:
         Neither does a fragment whose offset changes by more than
         ``assign_min_relative_drift_m`` and by more than this share of the distance the
         participant's centre covers meanwhile (a ghost that stays put while a slow
-        walker passes it).
+        walker passes it). Where the participant is seen on none of the fragment's
+        frames, only a fragment falling behind the centre (its offset changing against
+        the centre's travel) is refused so: one getting ahead of a centre guessed
+        along the flow follows a walker faster than the guess.
     parallel_max_median_ds_m, parallel_max_distance_m, parallel_min_overlap_s
         Two groups seen together for ``parallel_min_overlap_s`` or more are joined as
         two parts of one body (a torso turned from the lane splits into two groups)

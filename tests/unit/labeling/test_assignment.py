@@ -146,6 +146,30 @@ def test_drift_against_a_centre_nobody_sees_is_no_evidence():
     assert result.participant.tolist() == [0, -1]
 
 
+def test_a_marker_getting_ahead_of_an_unseen_centre_is_no_point_left_behind():
+    """A walker hidden but for one shoulder goes faster than the centre guessed along
+    the flow: over 0.7 s the guess moves 0.09 m, the shoulder 0.16 m (a real-oval
+    replay: the walker's left shoulder, 82 frames in the middle of a 3 s hide, was
+    left to nobody). Its offset changes by 0.07 m, more than 0.7 times the guess's
+    travel, as a point left behind would, but it gets ahead: it is the walker's. The
+    same marker falling as far behind the guess stays nobody's."""
+    n = 84
+    t = np.arange(n) / 120
+    centre = 1.0 + 0.13 * t  # the guess: 0.09 m in 0.7 s
+    for sign, expected in ((1.0, 0), (-1.0, -1)):
+        marker = centre - 0.03 * sign + sign * 0.1 * t  # offset -0.03 -> +0.04 (or back)
+        dense = np.full((n, 1, 3), np.nan)
+        dense[:, 0, :2] = LANE.from_lane(marker, np.zeros(n))
+        dense[:, 0, 2] = 1.4
+        cap = Capture.from_dense(dense, ["*0"], 120.0, units="m")
+        table = SampleTable.build(cap, LANE)
+        unseen = ParticipantTracks(
+            centre[:, None], np.zeros((n, 1)), np.zeros((n, 1), bool), LANE.length
+        )
+        result = assign_fragments(cap, table, unseen, LabelingOptions())
+        assert result.participant.tolist() == [expected]
+
+
 def test_owner_keeps_a_turning_shoulder_but_not_a_ghost_it_passes():
     """A walker creeping at 0.1 m/s turns: over 0.5 s one of its shoulder markers goes
     from 0.05 m ahead of the centre to 0.05 m behind it (0.1 m of drift, twice what the
