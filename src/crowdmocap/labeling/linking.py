@@ -9,11 +9,13 @@ the group's own velocity (the paper's linear extrapolation), whichever fits the 
 better (``link_predictor="either"``; ``"flow"`` or ``"linear"`` for one of them); a
 link that would make a walker pass a neighbour in single file costs extra, and two links
 that together make two neighbours hidden at once swap places are exchanged for the
-crossed pair when it costs at most that much more.
+crossed pair when it costs at most that much more (the crossed links scored with wider
+gates when they are no candidates).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +153,10 @@ MAX_CROWDED_OVERLAP = 0.25
 #: link's start over which the link is scored from there.
 EXTENDED_GAP_S = 0.5
 
+
+#: Gates widened by this factor for the crossed links that undo two walkers passing
+#: each other while hidden (see :func:`_keep_single_file_order`).
+ORDER_WIDE_GATE = 2.0
 
 #: Share of ``link_no_link_cost_m`` that a track riding on another (see
 #: :func:`riding_tracks`) costs to leave unlinked.
@@ -529,7 +535,8 @@ def _keep_single_file_order(
     min_separation_m: float = 0.1,
     reach_m: float = 1.5,
     max_rounds: int = 5,
-) -> NDArray[np.bool_]:
+    wider: Callable[[], LinkCandidates] | None = None,
+) -> tuple[NDArray[np.bool_], LinkCandidates]:
     """Undo pairs of links that swap two neighbours in single file.
 
     Two chosen links ``a1 -> b1`` and ``a2 -> b2`` whose gaps overlap in time, where
@@ -540,12 +547,23 @@ def _keep_single_file_order(
     cost at most ``penalty`` more (walkers in single file rarely pass; each link is
     scored alone, so the matching cannot see this). With ``flow``, two tracks not seen
     together are compared where the later starts (the earlier ends) with the other's
-    centre carried along the flow for up to ``carry_s`` seconds.
+    centre carried along the flow for up to ``carry_s`` seconds. With ``wider`` (the
+    candidates scored with wider gates, built on first need), a crossed pair that is no
+    candidate is looked up there: a walker who stops and starts again while hidden
+    lands outside the gates of its own link, while the crossed links need the two to
+    pass each other.
+
+    Returns
+    -------
+    chosen, cand
+        The links taken, over ``cand`` with the links taken from ``wider`` appended.
     """
     chosen = chosen.copy()
     n = tracks.n_groups
     reach = round(carry_s * frame_rate)
     row_of = {int(k): i for i, k in enumerate((cand.before * n + cand.after).tolist())}
+    wide: LinkCandidates | None = None
+    wide_row: dict[int, int] = {}
     period = tracks.period
     for _ in range(max_rounds):
         rows = np.flatnonzero(chosen)
@@ -585,8 +603,19 @@ def _keep_single_file_order(
             rx, ry = int(rows[x]), int(rows[y])
             if not (chosen[rx] and chosen[ry]):
                 continue  # one of the two was already undone this round
-            cx = row_of.get(int(a[x]) * n + int(b[y]))
-            cy = row_of.get(int(a[y]) * n + int(b[x]))
+            kx, ky = int(a[x]) * n + int(b[y]), int(a[y]) * n + int(b[x])
+            if (kx not in row_of or ky not in row_of) and wider is not None:
+                if wide is None:
+                    wide = wider()
+                    keys = (wide.before * n + wide.after).tolist()
+                    wide_row = {int(k): i for i, k in enumerate(keys)}
+                if kx in wide_row and ky in wide_row:
+                    for key in (kx, ky):
+                        if key not in row_of:
+                            cand = _append(cand, wide, np.array([wide_row[key]]))
+                            chosen = np.append(chosen, False)
+                            row_of[key] = cand.before.size - 1
+            cx, cy = row_of.get(kx), row_of.get(ky)
             if cx is None or cy is None:
                 continue
             if cand.cost[cx] + cand.cost[cy] <= cand.cost[rx] + cand.cost[ry] + penalty:
@@ -595,7 +624,17 @@ def _keep_single_file_order(
                 changed = True
         if not changed:
             break
-    return chosen
+    return chosen, cand
+
+
+def _append(cand: LinkCandidates, more: LinkCandidates, rows: IntArray) -> LinkCandidates:
+    """``cand`` with the rows ``rows`` of ``more`` appended."""
+    return LinkCandidates(
+        np.concatenate((cand.before, more.before[rows])),
+        np.concatenate((cand.after, more.after[rows])),
+        np.concatenate((cand.cost, more.cost[rows])),
+        np.concatenate((cand.gap_s, more.gap_s[rows])),
+    )
 
 
 def link_groups(
@@ -663,9 +702,18 @@ def link_groups(
         alone[keep] = np.where(riding_tracks(tracks, alive, keep), NO_LINK_FLOOR * cost0, cost0)
     chosen = _match(n, cand.before, cand.after, cand.cost, alone)
     if options.link_order_penalty_m > 0:
-        chosen = _keep_single_file_order(
+
+        def wider() -> LinkCandidates:
+            return score_candidates(
+                tracks, keep, flow, frame_rate, options,
+                gate_scale=gate_scale * ORDER_WIDE_GATE, continuity=continuity,
+                extensions=extensions, alive=alive,
+            )  # fmt: skip
+
+        chosen, cand = _keep_single_file_order(
             tracks, cand, chosen, options.link_order_penalty_m,
             flow=flow, frame_rate=frame_rate, carry_s=options.link_order_carry_s,
+            wider=wider,
         )  # fmt: skip
     nxt = np.full(n, -1, dtype=np.int64)
     prv = np.full(n, -1, dtype=np.int64)

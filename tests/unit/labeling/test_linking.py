@@ -190,7 +190,7 @@ def test_links_swapping_neighbours_are_undone():
     """Scored alone, the links 0 -> 3 and 1 -> 2 are cheapest: the walker ahead would
     come back behind. The crossed pair (0 -> 2, 1 -> 3) costs 0.4 more in all: within
     a penalty of 0.5 it replaces them, not within 0.3, nor when one of the crossed
-    links is no candidate."""
+    links is no candidate, unless the candidates scored with wider gates hold it."""
     from crowdmocap.labeling.linking import LinkCandidates, _keep_single_file_order
 
     tracks = _four_tracks()
@@ -201,15 +201,30 @@ def test_links_swapping_neighbours_are_undone():
         gap_s=np.full(4, 100 / 120),
     )
     chosen = np.array([True, True, False, False])
-    undone = _keep_single_file_order(tracks, cand, chosen, 0.5)
+    undone, same = _keep_single_file_order(tracks, cand, chosen, 0.5)
     assert undone.tolist() == [False, False, True, True]
-    assert _keep_single_file_order(tracks, cand, chosen, 0.3).tolist() == chosen.tolist()
+    assert same is cand
+    assert _keep_single_file_order(tracks, cand, chosen, 0.3)[0].tolist() == chosen.tolist()
     partial = LinkCandidates(cand.before[:3], cand.after[:3], cand.cost[:3], cand.gap_s[:3])
-    assert _keep_single_file_order(tracks, partial, chosen[:3], 0.5).tolist() == [
+    assert _keep_single_file_order(tracks, partial, chosen[:3], 0.5)[0].tolist() == [
         True,
         True,
         False,
     ]
+    # The missing crossed link scored with wider gates (built only when needed): the
+    # pair is undone, the link appended to the candidates.
+    calls = []
+
+    def wider() -> LinkCandidates:
+        calls.append(1)
+        return cand
+
+    undone, grown = _keep_single_file_order(tracks, partial, chosen[:3], 0.5, wider=wider)
+    assert undone.tolist() == [False, False, True, True]
+    assert (grown.before[3], grown.after[3], grown.cost[3]) == (1, 3, 0.3)
+    assert calls == [1]
+    _keep_single_file_order(tracks, cand, chosen, 0.5, wider=wider)
+    assert calls == [1]  # every crossed link a candidate: never built
 
 
 def test_swapped_neighbours_never_seen_together_again_are_compared_along_the_flow():
@@ -243,14 +258,14 @@ def test_swapped_neighbours_never_seen_together_again_are_compared_along_the_flo
         gap_s=np.array([100, 230, 230, 100]) / 120,
     )
     chosen = np.array([True, True, False, False])
-    carried = _keep_single_file_order(
+    carried, _ = _keep_single_file_order(
         tracks, cand, chosen, 0.5, flow=flow, frame_rate=120.0, carry_s=2.0
     )
     assert carried.tolist() == [False, False, True, True]
     with pytest.raises(ConfigError, match="link_order_carry_s"):
         LabelingOptions(link_order_carry_s=-1.0)
     for kwargs in ({}, {"flow": flow, "carry_s": 0.2}):  # no flow; 24 frames < 31
-        assert _keep_single_file_order(tracks, cand, chosen, 0.5, **kwargs).tolist() == [
+        assert _keep_single_file_order(tracks, cand, chosen, 0.5, **kwargs)[0].tolist() == [
             True,
             True,
             False,
@@ -270,7 +285,7 @@ def test_links_keeping_the_order_are_left_alone():
         gap_s=np.full(4, 100 / 120),
     )
     chosen = np.array([True, True, False, False])
-    kept = _keep_single_file_order(_four_tracks(), cand, chosen, 0.5)
+    kept, _ = _keep_single_file_order(_four_tracks(), cand, chosen, 0.5)
     assert kept.tolist() == chosen.tolist()
 
 
