@@ -343,6 +343,7 @@ def score_candidates(
     continuity: ContinuityLinks | None = None,
     extensions: TrackExtensions | None = None,
     alive: IntArray | None = None,
+    pairs: tuple[IntArray, IntArray] | None = None,
 ) -> LinkCandidates:
     """Score every plausible link between the tracks ``keep``.
 
@@ -353,9 +354,10 @@ def score_candidates(
     hold, and a link that would need the walker to run is out of the gate. (From
     further, in stop-and-go, a prediction from the short piece is no better than one
     from the track's end.) ``alive``: :func:`~crowdmocap.labeling.tracks.alive_table`
-    of ``keep`` when already built.
+    of ``keep`` when already built. ``pairs``: score only these ``(before, after)``
+    track pairs (those in the gates are returned).
     """
-    a, b = _candidate_pairs(tracks, keep, frame_rate, options)
+    a, b = _candidate_pairs(tracks, keep, frame_rate, options) if pairs is None else pairs
     period = tracks.period
     end_a = tracks.stop[a] - 1
     start_b = tracks.start[b]
@@ -434,6 +436,8 @@ def score_candidates(
             found = key[sorter[pos]] == ckey
             at = sorter[pos[found]]
             cost[at] = np.fmin(cost[at], continuity.distance[found])
+        if pairs is not None:
+            found[:] = True  # only the pairs asked for
         nb, na = continuity.after[~found], continuity.before[~found]
         a = np.concatenate((a, na))
         b = np.concatenate((b, nb))
@@ -535,7 +539,7 @@ def _keep_single_file_order(
     min_separation_m: float = 0.1,
     reach_m: float = 1.5,
     max_rounds: int = 5,
-    wider: Callable[[], LinkCandidates] | None = None,
+    wider: Callable[[IntArray, IntArray], LinkCandidates] | None = None,
 ) -> tuple[NDArray[np.bool_], LinkCandidates]:
     """Undo pairs of links that swap two neighbours in single file.
 
@@ -547,11 +551,11 @@ def _keep_single_file_order(
     cost at most ``penalty`` more (walkers in single file rarely pass; each link is
     scored alone, so the matching cannot see this). With ``flow``, two tracks not seen
     together are compared where the later starts (the earlier ends) with the other's
-    centre carried along the flow for up to ``carry_s`` seconds. With ``wider`` (the
-    candidates scored with wider gates, built on first need), a crossed pair that is no
-    candidate is looked up there: a walker who stops and starts again while hidden
-    lands outside the gates of its own link, while the crossed links need the two to
-    pass each other.
+    centre carried along the flow for up to ``carry_s`` seconds. With ``wider`` (scoring
+    the given ``(before, after)`` pairs with wider gates), a crossed pair that is no
+    candidate is scored so: a walker who stops and starts again while hidden lands
+    outside the gates of its own link, while the crossed links need the two to pass
+    each other.
 
     Returns
     -------
@@ -562,8 +566,6 @@ def _keep_single_file_order(
     n = tracks.n_groups
     reach = round(carry_s * frame_rate)
     row_of = {int(k): i for i, k in enumerate((cand.before * n + cand.after).tolist())}
-    wide: LinkCandidates | None = None
-    wide_row: dict[int, int] = {}
     period = tracks.period
     for _ in range(max_rounds):
         rows = np.flatnonzero(chosen)
@@ -605,10 +607,10 @@ def _keep_single_file_order(
                 continue  # one of the two was already undone this round
             kx, ky = int(a[x]) * n + int(b[y]), int(a[y]) * n + int(b[x])
             if (kx not in row_of or ky not in row_of) and wider is not None:
-                if wide is None:
-                    wide = wider()
-                    keys = (wide.before * n + wide.after).tolist()
-                    wide_row = {int(k): i for i, k in enumerate(keys)}
+                wide = wider(np.array([a[x], a[y]]), np.array([b[y], b[x]]))
+                wide_row = {
+                    int(k): i for i, k in enumerate((wide.before * n + wide.after).tolist())
+                }
                 if kx in wide_row and ky in wide_row:
                     for key in (kx, ky):
                         if key not in row_of:
@@ -703,11 +705,11 @@ def link_groups(
     chosen = _match(n, cand.before, cand.after, cand.cost, alone)
     if options.link_order_penalty_m > 0:
 
-        def wider() -> LinkCandidates:
+        def wider(before: IntArray, after: IntArray) -> LinkCandidates:
             return score_candidates(
                 tracks, keep, flow, frame_rate, options,
                 gate_scale=gate_scale * ORDER_WIDE_GATE, continuity=continuity,
-                extensions=extensions, alive=alive,
+                extensions=extensions, alive=alive, pairs=(before, after),
             )  # fmt: skip
 
         chosen, cand = _keep_single_file_order(

@@ -211,20 +211,23 @@ def test_links_swapping_neighbours_are_undone():
         True,
         False,
     ]
-    # The missing crossed link scored with wider gates (built only when needed): the
-    # pair is undone, the link appended to the candidates.
+    # The missing crossed link scored with wider gates (asked only when needed, for
+    # the crossed pair alone): the pair is undone, the link appended to the candidates.
     calls = []
 
-    def wider() -> LinkCandidates:
-        calls.append(1)
-        return cand
+    def wider(before: np.ndarray, after: np.ndarray) -> LinkCandidates:
+        calls.append(sorted(zip(before.tolist(), after.tolist(), strict=True)))
+        rows = [i for i in range(4) if (cand.before[i], cand.after[i]) in calls[-1]]
+        return LinkCandidates(
+            cand.before[rows], cand.after[rows], cand.cost[rows], cand.gap_s[rows]
+        )
 
     undone, grown = _keep_single_file_order(tracks, partial, chosen[:3], 0.5, wider=wider)
     assert undone.tolist() == [False, False, True, True]
     assert (grown.before[3], grown.after[3], grown.cost[3]) == (1, 3, 0.3)
-    assert calls == [1]
+    assert calls == [[(0, 2), (1, 3)]]
     _keep_single_file_order(tracks, cand, chosen, 0.5, wider=wider)
-    assert calls == [1]  # every crossed link a candidate: never built
+    assert len(calls) == 1  # every crossed link a candidate: never asked
 
 
 def test_swapped_neighbours_never_seen_together_again_are_compared_along_the_flow():
