@@ -22,7 +22,7 @@ __all__ = ["co_visible_distances", "rename_by_pair_distances"]
 
 def co_visible_distances(
     capture: Capture, frags: IntArray, *, max_frames: int = 16
-) -> tuple[IntArray, IntArray, FloatArray, IntArray]:
+) -> tuple[IntArray, IntArray, FloatArray, IntArray, FloatArray]:
     """Every pair of ``frags`` seen on a common frame, with their mean 3-D distance.
 
     The mean is taken over at most ``max_frames`` of the common frames, evenly spread.
@@ -35,13 +35,15 @@ def co_visible_distances(
         Mean distance (m) over (up to ``max_frames`` of) the common frames.
     n_common
         Number of common frames.
+    spread
+        Largest minus smallest distance over those frames (0 for a rigid pair).
     """
     start = capture.fragment_start[frags]
     stop = capture.fragment_stop[frags]
     k = frags.size
     if k < 2:
         empty = np.zeros(0, dtype=np.int64)
-        return empty, empty, np.zeros(0), empty
+        return empty, empty, np.zeros(0), empty, np.zeros(0)
     # Fragments sorted by start: the partners of i start before i stops.
     order = np.argsort(start, kind="stable")
     s_sorted = start[order]
@@ -59,7 +61,7 @@ def co_visible_distances(
     a, b, lo, hi = a[keep], b[keep], lo[keep], hi[keep]
     n_common = (hi - lo).astype(np.int64)
     if a.size == 0:
-        return a, b, np.zeros(0), n_common
+        return a, b, np.zeros(0), n_common, np.zeros(0)
     # A body's distances barely change: up to ``max_frames`` common frames, evenly
     # spread, give the mean.
     n_used = np.minimum(n_common, max_frames)
@@ -73,7 +75,11 @@ def co_visible_distances(
     mean = np.bincount(pair, dist, minlength=a.size) / n_used
     swap = a > b
     a, b = np.where(swap, b, a), np.where(swap, a, b)
-    return a.astype(np.int64), b.astype(np.int64), mean, n_common
+    high = np.full(a.size, -np.inf)
+    low = np.full(a.size, np.inf)
+    np.maximum.at(high, pair, dist)
+    np.minimum.at(low, pair, dist)
+    return a.astype(np.int64), b.astype(np.int64), mean, n_common, high - low
 
 
 def _role_distances(template: FloatArray, interchangeable: tuple[int, int] | None) -> FloatArray:
@@ -109,6 +115,8 @@ def rename_by_pair_distances(
     match_m: float,
     min_common: int = 2,
     min_support: float = 24,
+    min_common_alone: int = 3,
+    rigid_m: float = 0.02,
     interchangeable: tuple[int, int] | None = None,
 ) -> IntArray:
     """Rename fragments whose distance to a marker seen with them misfits their roles.
@@ -148,6 +156,11 @@ def rename_by_pair_distances(
         a new role must fit.
     min_common, min_support
         Frames a pair must share, and the support the stronger name needs.
+    min_common_alone
+        Frames a pair must share to be mended when neither name has support apart
+        from the pair (then the one of the two that can be renamed is, if only one
+        can), keeping their distance within ``rigid_m`` meanwhile: two markers of
+        one body do, a ghost standing beside a walking marker does not.
     interchangeable
         Two roles that a pair check does not tell apart.
 
@@ -157,9 +170,10 @@ def rename_by_pair_distances(
         ``(k,)`` the roles, renamed where the distances say so.
     """
     marker = marker.copy()
-    a, b, dist, n_common = co_visible_distances(capture, frags)
+    a, b, dist, n_common, spread = co_visible_distances(capture, frags)
     named = (marker[a] >= 0) & (marker[b] >= 0)
-    a, b, dist, n_common = a[named], b[named], dist[named], n_common[named]
+    a, b, n_common = a[named], b[named], n_common[named]
+    dist, spread = dist[named], spread[named]
     if a.size == 0:
         return marker
     allowed = _role_distances(template, interchangeable)
@@ -175,17 +189,8 @@ def rename_by_pair_distances(
         """How far each distance is from the nearest one the two roles allow."""
         return np.abs(np.asarray(d)[..., None] - allowed[role_f, role_g]).min(axis=-1)
 
-    for p in np.flatnonzero(miss(dist, marker[a], marker[b]) > mismatch_m).tolist():
-        fa, fb = int(a[p]), int(b[p])
-        if miss(dist[p : p + 1], marker[fa], marker[[fb]])[0] <= mismatch_m:
-            continue  # mended by an earlier rename
-        # Only the weaker name gives way, and only to a clearly stronger one (its
-        # support apart from the pair's common frames): a ghost named beside a marker
-        # must not rename the marker.
-        own = support[[fa, fb]] - n_common[p]
-        if n_common[p] < min_common or own.max() < min_support or own.min() > own.max() / 2:
-            continue
-        f = fa if own[0] < own[1] else fb
+    def _free_fit(f: int) -> int:
+        """The cheapest free role of ``f`` fitting every marker seen with it, or -1."""
         mates = np.concatenate((b[a == f], a[b == f]))
         d_mates = np.concatenate((dist[a == f], dist[b == f]))
         held = (marker >= 0) & (starts < stops[f]) & (stops > starts[f])
@@ -201,6 +206,27 @@ def rename_by_pair_distances(
             ]
         )
         fits = errors < match_m
-        if fits.any():
-            marker[f] = int(np.argmin(np.where(fits, cost[f], np.inf)))
+        return int(np.argmin(np.where(fits, cost[f], np.inf))) if fits.any() else -1
+
+    for p in np.flatnonzero(miss(dist, marker[a], marker[b]) > mismatch_m).tolist():
+        fa, fb = int(a[p]), int(b[p])
+        if miss(dist[p : p + 1], marker[fa], marker[[fb]])[0] <= mismatch_m:
+            continue  # mended by an earlier rename
+        # Only the weaker name gives way, and only to a clearly stronger one (its
+        # support apart from the pair's common frames): a ghost named beside a marker
+        # must not rename the marker. With neither name supported apart from the pair,
+        # a rigid pair seen together ``min_common_alone`` frames or more (a body, not a
+        # ghost beside a marker) is mended when exactly one of the two can be.
+        own = support[[fa, fb]] - n_common[p]
+        if n_common[p] < min_common:
+            continue
+        if own.max() >= min_support and own.min() <= own.max() / 2:
+            tried = [fa if own[0] < own[1] else fb]
+        elif own.max() <= 0 and n_common[p] >= min_common_alone and spread[p] < rigid_m:
+            tried = [fa, fb]
+        else:
+            continue
+        renames = [(f, role) for f in tried if (role := _free_fit(f)) >= 0]
+        if len(renames) == 1:
+            marker[renames[0][0]] = renames[0][1]
     return marker

@@ -35,11 +35,12 @@ def test_co_visible_pairs_and_their_distances():
     """Three pieces: 0 and 1 share frames 50-59 at 0.3 m, 1 and 2 share 100-119 at
     0.08 m, 0 and 2 share nothing."""
     cap = _capture([(0, 60, (0, 0, 0)), (50, 120, (0, 0.3, 0)), (100, 200, (0, 0.38, 0))])
-    a, b, dist, n_common = co_visible_distances(cap, np.arange(cap.n_fragments))
+    a, b, dist, n_common, spread = co_visible_distances(cap, np.arange(cap.n_fragments))
     got = sorted(
         zip(a.tolist(), b.tolist(), np.round(dist, 6).tolist(), n_common.tolist(), strict=True)
     )
     assert got == [(0, 1, 0.3, 10), (1, 2, 0.08, 20)]
+    assert np.allclose(spread, 0.0, atol=1e-9)  # side by side at one speed: rigid
 
 
 def test_a_shoulder_named_r_03_m_from_n_is_renamed_l():
@@ -86,3 +87,19 @@ def test_the_weaker_name_gives_way_and_r_n_are_interchangeable():
             HEAD_FIRST, mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
         )  # fmt: skip
         assert out.tolist() == names
+
+
+def test_two_lone_names_beside_each_other_are_mended_when_only_one_can_be():
+    """The end of a short-fragment circle trial (seed 5): a walker's R named N and its N
+    named L, each seen only with the other, three frames 8.7 cm apart. Neither name has
+    support apart from the pair; the one that can take a free role fitting the distance
+    does (L -> R: N is held), the other cannot (nothing is 8.7 cm from L). One common
+    frame (a ghost's flicker beside a marker) mends nothing."""
+    for common, expected in ((3, [N, R]), (1, [N, L])):
+        cap = _capture([(0, 40, (0, -0.1, 0.03)), (40 - common, 80, (0, -0.187, 0.03))])
+        out = rename_by_pair_distances(
+            cap, np.arange(2), np.array([N, L]), TEMPLATE, np.full(2, float(common)),
+            np.tile([0.5, 0.1, 0.2, 0.3], (2, 1)),
+            mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
+        )  # fmt: skip
+        assert out.tolist() == expected
