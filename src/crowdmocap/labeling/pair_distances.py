@@ -129,7 +129,9 @@ def rename_by_pair_distances(
     (``cost``) of the other roles that no other fragment holds over its span and that
     fit (within ``match_m``) every named fragment seen with it; if none does, both
     keep their names (the weaker may be a ghost beside a marker, whose name must not
-    move the marker's). Roles ``interchangeable`` (R and N, 7-8 cm apart) are taken for
+    move the marker's). Two lone names with no support apart from each other, seen
+    together at a rigid distance, are mended when exactly one can be (see
+    ``min_common_alone``). Roles ``interchangeable`` (R and N, 7-8 cm apart) are taken for
     either: a misfit between them is no reason, nor is one of them a remedy for the
     other.
 
@@ -156,11 +158,11 @@ def rename_by_pair_distances(
         a new role must fit.
     min_common, min_support
         Frames a pair must share, and the support the stronger name needs.
-    min_common_alone
-        Frames a pair must share to be mended when neither name has support apart
-        from the pair (then the one of the two that can be renamed is, if only one
-        can), keeping their distance within ``rigid_m`` meanwhile: two markers of
-        one body do, a ghost standing beside a walking marker does not.
+    min_common_alone, rigid_m
+        Frames a pair must share, and how little its distance may vary meanwhile (two
+        markers of one body keep it, a ghost standing beside a walking marker does
+        not), to be mended when neither name has support apart from the pair: then
+        the one of the two that can be renamed is, if only one can.
     interchangeable
         Two roles that a pair check does not tell apart.
 
