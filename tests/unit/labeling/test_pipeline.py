@@ -294,23 +294,11 @@ def test_a_hidden_walkers_marker_is_placed_by_the_order_along_the_lane(rng):
     )
     scene = make_scene(s, d, rng=rng, loss=0.0, hidden=hidden, ghosts=[piece],
                        ghost_starts=[int(shown[0])])  # fmt: skip
-    cap = scene.capture
-    piece_fragment = int(np.flatnonzero(cap.fragment_point == cap.n_points - 1)[0])
-    own = np.flatnonzero(scene.point_participant[cap.fragment_point] == 3)
-    result = label_capture(cap, lane, n_participants=8)
-    walker = result.participant[own]
-    assert np.unique(walker).size == 1
-    assert result.participant[piece_fragment] == walker[0]
-    assert result.status[piece_fragment] == STATUS_LABELED
-    assert result.marker[piece_fragment] == 1  # L
     # Listed for review, with how far the guessed centre was (some 0.35 m).
-    (review,) = [d for d in result.decisions if "given by the order" in d.detail]
-    assert review.kind == "assign"
-    assert review.fragments == (piece_fragment,)
-    assert 0.25 < review.cost < 0.45
-    off = label_capture(cap, lane, n_participants=8, options=LabelingOptions(order_claims=False))
-    assert off.participant[piece_fragment] == -1
-    assert off.status[piece_fragment] == STATUS_GHOST
+    _assert_last_point_is_walkers_l(
+        scene.capture, scene.point_participant, lane, "given by the order", (0.25, 0.45),
+        LabelingOptions(order_claims=False),
+    )  # fmt: skip
 
 
 def test_a_stopped_walkers_resuming_shoulder_is_claimed_by_continuity(rng):
@@ -351,20 +339,36 @@ def test_a_stopped_walkers_resuming_shoulder_is_claimed_by_continuity(rng):
     piece[stop + 3 :, 0, 2] = dense[stop - 1, own_l, 2]
     dense = np.concatenate((dense, piece), axis=1)
     cap = Capture.from_dense(dense, [f"*{k}" for k in range(dense.shape[1])], 120.0, units="m")
+    _assert_last_point_is_walkers_l(
+        cap, np.append(scene.point_participant, -1), lane, "resumes a marker", (-1e-9, 0.05),
+        LabelingOptions(continuation_claims=False),
+    )  # fmt: skip
+
+
+def _assert_last_point_is_walkers_l(
+    cap: Capture,
+    point_participant: np.ndarray,
+    lane: Lane,
+    detail: str,
+    cost_range: tuple[float, float],
+    rule_off: LabelingOptions,
+) -> None:
+    """In a scene of eight walkers, the capture's last point (one fragment) is labeled
+    walker 3's L, listed for review as an ``assign`` decision whose detail holds
+    ``detail`` and whose cost lies in ``cost_range``; with ``rule_off`` it is a ghost.
+    ``point_participant`` gives every point's true walker (-1 for the last)."""
     piece_fragment = int(np.flatnonzero(cap.fragment_point == cap.n_points - 1)[0])
-    own = np.flatnonzero(np.append(scene.point_participant, -1)[cap.fragment_point] == 3)
+    own = np.flatnonzero(point_participant[cap.fragment_point] == 3)
     result = label_capture(cap, lane, n_participants=8)
     walker = result.participant[own]
     assert np.unique(walker).size == 1
     assert result.participant[piece_fragment] == walker[0]
     assert result.status[piece_fragment] == STATUS_LABELED
     assert result.marker[piece_fragment] == 1  # L
-    (review,) = [d for d in result.decisions if "resumes a marker" in d.detail]
+    (review,) = [d for d in result.decisions if detail in d.detail]
     assert review.kind == "assign"
     assert review.fragments == (piece_fragment,)
-    assert 0.0 <= review.cost < 0.05
-    off = label_capture(
-        cap, lane, n_participants=8, options=LabelingOptions(continuation_claims=False)
-    )
+    assert cost_range[0] < review.cost < cost_range[1]
+    off = label_capture(cap, lane, n_participants=8, options=rule_off)
     assert off.participant[piece_fragment] == -1
     assert off.status[piece_fragment] == STATUS_GHOST
