@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final, Protocol
 
-from crowdmocap import __version__
+from crowdmocap import __version__, interrupts
 from crowdmocap.config import Config
 from crowdmocap.errors import ConfigError, CrowdMocapError, InputNotFoundError, OutputExistsError
 from crowdmocap.staging import partial_folder
@@ -307,6 +307,7 @@ def _install(staged: Path, target: Path, old: dict[str, Any] | None) -> None:
     run that are no longer written are removed, and the new marker is moved in last;
     every file that a batch did not write is kept.
     """
+    interrupts.check()  # an interrupt Python swallowed still stops the move
     if old is None:
         with contextlib.suppress(FileNotFoundError):
             target.rmdir()  # an empty folder

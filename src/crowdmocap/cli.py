@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from crowdmocap import __version__
+from crowdmocap import __version__, interrupts
 from crowdmocap.console import Console
 from crowdmocap.errors import CrowdMocapError
 
@@ -321,6 +321,7 @@ def run() -> None:
     An interrupt (Ctrl-C) at any moment, even while Python is still importing, ends the
     process with status 130 and one line; outputs are staged, so nothing partial stays.
     """
+    interrupts.install()
     try:
         status = main()
     except KeyboardInterrupt:

@@ -16,6 +16,7 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
+from crowdmocap import interrupts
 from crowdmocap.errors import OutputExistsError
 
 __all__ = ["check_output_dir", "partial_folder", "staged_output"]
@@ -101,6 +102,7 @@ def _free_name(parent: Path, name: str) -> Path:
 
 
 def _move_into_place(staging: Path, out: Path, *, force: bool) -> None:
+    interrupts.check()  # an interrupt Python swallowed still stops the move
     check_output_dir(out, force=force)  # the folder may have changed meanwhile
     if not out.exists():
         with contextlib.suppress(FileNotFoundError):
