@@ -75,3 +75,19 @@ def test_install_leaves_an_ignored_sigint_alone() -> None:
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_a_swallowed_interrupt_stops_a_batch_trial_moving_into_place(
+    python_handler: None, tmp_path: Path
+) -> None:
+    from crowdmocap.batch import _install
+
+    staged = tmp_path / ".trial.partial"
+    staged.mkdir()
+    (staged / "a.csv").write_text("x")
+    interrupts.install()
+    _interrupt_inside_a_callback()
+    with pytest.raises(KeyboardInterrupt):
+        _install(staged, tmp_path / "trial", None)
+    assert not (tmp_path / "trial").exists()
+    assert (staged / "a.csv").read_text() == "x"  # left for the caller's cleanup
