@@ -204,6 +204,13 @@ class LabelingOptions:
         :mod:`crowdmocap.labeling.parallel_groups`).
     parallel_max_height_difference_m, parallel_max_crowded_share
         See above.
+    parallel_max_head_offset_m
+        Nor are they joined when, together, they show a head standing farther than
+        this from the middle of two shoulder-level markers on either side of a body
+        (median over the frames showing the three, see
+        :func:`crowdmocap.labeling.parallel_groups.head_offset`): two walkers abreast.
+        On the real labeled trials of Plug-in Gait and others, a head's centre stands
+        0.02-0.13 m from the middle of its shoulders.
     assign_still_m, assign_still_ratio
         A fragment that the grouping joined with other markers of a participant's chain
         stays that participant's whatever the drift limits above say (a body turned from
@@ -326,6 +333,7 @@ class LabelingOptions:
     parallel_min_overlap_s: float = 0.2
     parallel_max_height_difference_m: float = 0.03
     parallel_max_crowded_share: float = 0.02
+    parallel_max_head_offset_m: float = 0.15
     assign_still_ratio: float = 0.5
     assign_rigid_range_m: float = 0.03
     assign_rigid_min_travel_m: float = 0.04
@@ -379,6 +387,7 @@ class LabelingOptions:
             "parallel_max_distance_m",
             "parallel_min_overlap_s",
             "parallel_max_height_difference_m",
+            "parallel_max_head_offset_m",
             "jump_distance_m",
             "jump_change_m",
             "name_continuity_gap_s",

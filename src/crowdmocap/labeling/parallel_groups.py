@@ -18,6 +18,15 @@ behind the other: their centres are a spacing apart along the lane (0.4 m or mor
 shoulders at different heights, and together they soon show more than four markers.
 Candidate pairs come from the fragment pairs the grouping found (seen close on some
 frame), never from all pairs of groups.
+
+Two walkers abreast in a jam can pass all of that: a lone shoulder of one beside the
+head and shoulder of the other, their shoulders at one level and 0.26 m apart along
+the lane. Their head then tells: a head stands above the middle of its shoulders, but
+here it stands beside one of them. Where the two groups together show a head (a marker
+``group_height_gap_m[1]`` or more above the others) and two shoulder-level markers
+:data:`SHOULDER_SPAN_M` or more apart, not all three from one group, on
+:data:`MIN_HEAD_FRAMES` frames or more, the head's median horizontal distance from the
+midpoint of those two must be ``parallel_max_head_offset_m`` at most.
 """
 
 from __future__ import annotations
@@ -30,6 +39,12 @@ from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.tracks import GroupTracks
 
 __all__ = ["join_parallel_groups"]
+
+#: Two shoulder-level markers this far apart (m) or more are the two sides of a body
+#: (L and R, or L and N); R and N are 6-8 cm apart.
+SHOULDER_SPAN_M = 0.2
+#: Frames showing a head and both sides needed before the head is read.
+MIN_HEAD_FRAMES = 3
 
 
 def _overlap_rows(tracks: GroupTracks, a: int, b: int) -> tuple[IntArray, IntArray]:
@@ -84,6 +99,64 @@ def _pair_fits(
     return median
 
 
+def _group_rows(table: SampleTable, group: IntArray, groups: IntArray) -> dict[int, IntArray]:
+    """Sample rows of each of a few ``groups`` (one pass over the samples)."""
+    g = group[table.fragment]
+    rows = np.flatnonzero(np.isin(g, groups))
+    rows = rows[np.argsort(g[rows], kind="stable")]
+    bounds = np.searchsorted(g[rows], np.concatenate((groups, groups + 1)))
+    lo, hi = bounds[: groups.size], bounds[groups.size :]
+    pieces = zip(groups.tolist(), lo.tolist(), hi.tolist(), strict=True)
+    return {int(k): rows[a:b] for k, a, b in pieces}
+
+
+def head_offset(
+    table: SampleTable, rows_a: IntArray, rows_b: IntArray, head_above: float
+) -> float:
+    """Median distance of a head from the middle of the shoulders, two groups together.
+
+    On the frames both groups show: where the highest marker stands ``head_above``
+    or more over the next (a head) and the two farthest apart of the others are
+    :data:`SHOULDER_SPAN_M` or more apart horizontally (both sides of a body), not all
+    three from one group, the horizontal distance of the head from their midpoint.
+    NaN on fewer than :data:`MIN_HEAD_FRAMES` such frames.
+    """
+    frames_a, frames_b = table.frame[rows_a], table.frame[rows_b]
+    common = np.intersect1d(frames_a, frames_b)
+    rows = np.concatenate((rows_a, rows_b))
+    side = np.concatenate((np.zeros(rows_a.size, np.int8), np.ones(rows_b.size, np.int8)))
+    keep = np.isin(table.frame[rows], common)
+    rows, side = rows[keep], side[keep]
+    if common.size < MIN_HEAD_FRAMES:
+        return np.nan
+    frames = table.frame[rows]
+    order = np.lexsort((-table.z[rows], frames))  # by frame, highest first
+    rows, side, frames = rows[order], side[order], frames[order]
+    _, start, counts = np.unique(frames, return_index=True, return_counts=True)
+    n, k = counts.size, int(counts.max())
+    if k < 3:
+        return np.nan
+    at = (np.repeat(np.arange(n), counts), np.arange(rows.size) - np.repeat(start, counts))
+    s, d, z = (np.full((n, k), np.nan) for _ in range(3))
+    part = np.full((n, k), -1, dtype=np.int8)
+    s[at], d[at], z[at], part[at] = table.s_wrapped[rows], table.d[rows], table.z[rows], side
+    s = circular_difference(s, s[:, :1], table.period)  # from the highest marker
+    head = (counts >= 3) & (z[:, 0] - z[:, 1] >= head_above)
+    span = np.hypot(s[:, 1:, None] - s[:, None, 1:], d[:, 1:, None] - d[:, None, 1:])
+    span = np.where(np.isfinite(span), span, -np.inf).reshape(n, -1)
+    best = np.argmax(span, axis=1)
+    i, j = np.divmod(best, k - 1)
+    i, j = i + 1, j + 1
+    r = np.arange(n)
+    wide = span[r, best] >= SHOULDER_SPAN_M
+    mixed = ~((part[:, 0] == part[r, i]) & (part[:, 0] == part[r, j]))
+    use = head & wide & mixed
+    if use.sum() < MIN_HEAD_FRAMES:
+        return np.nan
+    off = np.hypot(0.5 * (s[r, i] + s[r, j]), 0.5 * (d[r, i] + d[r, j]) - d[:, 0])
+    return float(np.median(off[use]))
+
+
 def join_parallel_groups(
     table: SampleTable,
     group: IntArray,
@@ -134,6 +207,18 @@ def join_parallel_groups(
         cost = _pair_fits(tracks, low, a, b, options, min_frames)
         if np.isfinite(cost):
             candidates.append((cost, a, b))
+    if not candidates:
+        return group, n_groups, []
+    # A head beside one shoulder, not above their middle: two walkers abreast.
+    involved = np.unique([g for _, a, b in candidates for g in (a, b)])
+    rows_of = _group_rows(table, group, involved)
+    head_above = options.group_height_gap_m[1]
+    candidates = [
+        (cost, a, b)
+        for cost, a, b in candidates
+        if not head_offset(table, rows_of[a], rows_of[b], head_above)
+        > options.parallel_max_head_offset_m
+    ]
     if not candidates:
         return group, n_groups, []
     candidates.sort()

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from crowdmocap.data import Capture
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling._tables import SampleTable
 from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
 from crowdmocap.labeling.options import LabelingOptions
-from crowdmocap.labeling.parallel_groups import join_parallel_groups
+from crowdmocap.labeling.parallel_groups import head_offset, join_parallel_groups
 from crowdmocap.labeling.tracks import build_group_tracks
 
 RATE = 120.0
@@ -68,16 +69,44 @@ def test_neighbours_with_shoulders_at_other_heights_stay_apart():
     """A neighbour's lone left shoulder 0.25 m behind a walker's head and right
     shoulders (lane-facing, so they group as usual), its shoulders 8 cm lower: the
     centres are close enough along the lane to be one turned body, the heights are
-    not. At the walker's shoulder level it would be taken (a limit of the rule)."""
+    not. At the walker's shoulder level the head tells them apart: it stands 0.17 m
+    from the middle of the neighbour's left and the walker's right shoulder, not above
+    it; without the head rule (``parallel_max_head_offset_m`` 1 m) it is taken."""
     n = 120
     s = 1.0 + 0.2 * np.arange(n) / RATE
-    for drop, joined in ((0.08, False), (0.0, True)):
+    for drop, head, joined in ((0.08, 0.15, False), (0.0, 0.15, False), (0.0, 1.0, True)):
         walker = _body(s, 0.0)
         neighbour = _body(s - 0.25, 0.0, shoulders=1.42 - drop)
         dense = np.concatenate((walker[:, [0, 2, 3]], neighbour[:, [1]]), axis=1)
-        before, after, _ = _join(dense)
+        before, after, _ = _join(dense, LabelingOptions(parallel_max_head_offset_m=head))
         assert len(set(before.tolist())) == 2, drop
-        assert bool(after[3] == after[0]) is joined, drop
+        assert bool(after[3] == after[0]) is joined, (drop, head)
+
+
+def test_two_walkers_abreast_stay_apart_by_the_head():
+    """Two walkers abreast in a jam, as on a CroMa replay (24_1 from 60 s, seed 1):
+    one shows its head (on a quarter of the frames) and left shoulder, the other,
+    0.28 m ahead along the lane and 0.28 m outwards, only its left shoulder, 2 cm
+    lower. Centres close along the lane, one shoulder level, never more than four
+    markers: one turned body for every other test (joined without the head rule). But
+    the head stands 0.19 m from the middle of the two shoulders, not above it: apart.
+    (The turned body of the first test, head above the middle, is joined.)"""
+    n = 48
+    t = np.arange(n) / RATE
+    s = 6.68 + 0.3 * t
+
+    dense = np.full((n, 3, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(s, np.full(n, -0.46))  # its left shoulder
+    dense[:, 0, 2] = 1.37
+    dense[:, 1, :2] = LANE.from_lane(s + 0.28, np.full(n, -0.18))  # the other's
+    dense[:, 1, 2] = 1.35
+    head = slice(12, 24)
+    dense[head, 2, :2] = LANE.from_lane(s[head] - 0.04, np.full(12, -0.25))
+    dense[head, 2, 2] = 1.67
+    for limit, joined in ((0.15, False), (1.0, True)):
+        before, after, _ = _join(dense, LabelingOptions(parallel_max_head_offset_m=limit))
+        assert before[0] == before[2] != before[1], limit
+        assert bool(after[0] == after[1]) is joined, limit
 
 
 def test_parts_showing_more_markers_than_a_body_stay_apart():
@@ -110,3 +139,25 @@ def test_a_doubled_point_for_two_frames_does_not_keep_the_parts_apart():
     for share, joined in ((0.02, True), (0.0, False)):
         _, after, _ = _join(dense, LabelingOptions(parallel_max_crowded_share=share))
         assert bool(after[0] == after[1]) is joined, share
+
+
+def test_head_offset_reads_the_head_against_the_middle_of_both_sides():
+    """Exact distances: a head 0.1 m ahead of the middle of two shoulders 0.4 m apart
+    (0.1 m); NaN where fewer than three frames show the three, or where the head and
+    both shoulders all belong to one of the two groups (the other holding only a
+    marker 5 cm from one shoulder)."""
+    n = 10
+    s = 1.0 + np.zeros(n)
+    dense = np.full((n, 4, 3), np.nan)
+    rig = ((0.0, -0.2, 1.4), (0.0, 0.2, 1.4), (0.1, 0.0, 1.65), (0.0, 0.15, 1.41))
+    for k, (ds, d, z) in enumerate(rig):
+        dense[:, k, :2] = LANE.from_lane(s + ds, np.full(n, d))
+        dense[:, k, 2] = z
+    cap = Capture.from_dense(dense, ["a", "b", "h", "n"], RATE, units="m")
+    table = SampleTable.build(cap, LANE)
+    rows = [np.flatnonzero(table.fragment == np.flatnonzero(cap.fragment_point == k)[0])
+            for k in range(4)]  # fmt: skip
+    one = np.concatenate((rows[0], rows[2]))
+    assert head_offset(table, one, rows[1], 0.12) == pytest.approx(0.1, abs=1e-9)
+    assert np.isnan(head_offset(table, one[[0, 1, n, n + 1]], rows[1][:2], 0.12))
+    assert np.isnan(head_offset(table, np.concatenate(rows[:3]), rows[3], 0.12))
