@@ -964,6 +964,8 @@ def _name_participant(
                     continue
                 a, b = int(starts[f]), int(stops[f])
                 for r in np.argsort(row).tolist():
+                    if fit[f, r] >= limit[f] and not keep_anyway[f]:
+                        continue  # a free role it does not fit (a fifth marker)
                     if not occupied[r, a:b].any():
                         occupied[r, a:b] = True
                         marker[f] = r

@@ -7,11 +7,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from crowdmocap.data import Capture
+from crowdmocap.data import STATUS_LABELED, Capture
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling import LabelingOptions, label_capture, naming
 from crowdmocap.labeling.naming import find_jumps, split_jumps
 
+from . import _scenes
 from ._metrics import score_scene
 from ._scenes import make_scene, single_file
 
@@ -182,3 +183,32 @@ def test_a_chain_that_fits_a_role_keeps_the_pieces_a_turn_moves_off_it():
     now, before = _turning_scenes(turn, LabelingOptions(name_chain_misfit_factor=1.0), tau_s=0.1)
     assert all(a > b for a, b in zip(now, before, strict=True))
     assert np.mean(now) - np.mean(before) >= 0.005
+
+
+def test_a_fifth_marker_at_shoulder_height_is_not_named_the_hidden_head():
+    """A reflection off a walker's clothing moves with it at its shoulders' height,
+    12 cm outside its left shoulder, for 0.5 s while its head is hidden (L, R and N
+    seen): the only free role is H, 0.22 m higher. Named by the free role alone it
+    was the head (a 28-person circle with dropouts, seed 7: 109 of its 359 ghost
+    samples taken). A fragment takes only a free role it fits: nobody's."""
+    rng = np.random.default_rng(3)
+    s, d = single_file(4, 8.0, rng=rng)
+    heights = np.array([1.40, 1.45, 1.42, 1.38])
+    pos = _scenes.bodies(s, d, LANE, 1.0, heights)
+    pos += rng.normal(0.0, 0.002, pos.shape)
+    hidden = slice(300, 360)
+    pos[hidden, 0, 0] = np.nan  # walker 0's head
+    ghost = np.full((pos.shape[0], 1, 3), np.nan)
+    outward = pos[hidden, 0, 1] - pos[hidden, 0, 2]  # from R to L: to the left
+    outward /= np.linalg.norm(outward, axis=-1, keepdims=True)
+    ghost[hidden, 0] = pos[hidden, 0, 1] + 0.12 * outward
+    dense = np.concatenate((pos.reshape(pos.shape[0], 16, 3), ghost), axis=1)
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(17)], 120.0, units="m")
+    result = label_capture(cap, LANE, n_participants=4)
+    point = result.capture.fragment_point
+    (g,) = np.flatnonzero(point == 16)
+    assert result.marker[g] < 0
+    assert result.status[g] != STATUS_LABELED
+    for k in range(1, 4):  # walker 0's shoulders keep their names
+        (f,) = np.flatnonzero(point == k)
+        assert result.marker[f] == k
