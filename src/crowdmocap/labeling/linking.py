@@ -332,6 +332,36 @@ def _spans_common_gap(
     return np.asarray((empty[np.maximum(hi, lo)] - empty[lo]) >= min_frames)
 
 
+def _seen_elsewhere(
+    tracks: GroupTracks, extensions: TrackExtensions, a: IntArray, b: IntArray, distance: float
+) -> NDArray[np.bool_]:
+    """Pairs whose ``a`` walker, seen through short pieces when ``b`` starts, is elsewhere.
+
+    The pieces that extend ``a`` (:mod:`crowdmocap.labeling.extensions`) are its walker's
+    markers: where they last until ``b`` has started, ``a``'s walker was still seen
+    while ``b`` began, and ``b`` is that walker only if it begins where the walker then
+    was (read on the line from ``a``'s end to the pieces' last place), within
+    ``distance`` along the lane. A walker seen behind while someone starts ahead is two
+    people: at a trial's start, the group of a walker whose track goes on through one
+    shoulder was linked to the walker ahead, who appeared 0.5 m farther on.
+    """
+    end_a = tracks.stop[a] - 1
+    start_b = tracks.start[b]
+    last = extensions.last[a]
+    during = (last > end_a) & (last >= start_b) & (start_b > end_a)
+    if not during.any():
+        return during
+    period = tracks.period
+    i = np.flatnonzero(during)
+    s_end = tracks.s_at(a[i], end_a[i])
+    u = (start_b[i] - end_a[i]) / (last[i] - end_a[i])
+    s_then = s_end + u * circular_difference(extensions.s[a[i]], s_end, period)
+    apart = np.abs(circular_difference(tracks.s_at(b[i], start_b[i]), s_then, period))
+    out = np.zeros(a.size, dtype=bool)
+    out[i] = apart > distance
+    return out
+
+
 def score_candidates(
     tracks: GroupTracks,
     keep: IntArray,
@@ -378,6 +408,8 @@ def score_candidates(
     rough = np.abs(circular_difference(s_start, s_end, period))
     gate = gate_scale * (options.link_gate_m + options.link_gate_growth_m_per_s * np.abs(gap_s))
     plausible = rough <= gate + 2.0 * np.maximum(gap_s, 0)
+    if extensions is not None:
+        plausible &= ~_seen_elsewhere(tracks, extensions, a, b, options.group_max_distance_m)
     # A gap over which nobody is seen for a while is bridged by link_across_common_gaps
     # (the crowd's flow is unknown there; order and own speeds tell more).
     plausible &= ~_spans_common_gap(tracks, keep, end_a, start_b, round(frame_rate))

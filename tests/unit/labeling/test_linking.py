@@ -167,6 +167,35 @@ def test_a_walker_hidden_eleven_seconds_is_still_a_link_candidate():
     assert short.before.size == 0
 
 
+def test_a_walker_seen_elsewhere_when_a_track_starts_is_not_that_track():
+    """The standing walker of the scenes above, hidden 2 s, its track resuming where it
+    stood (frame 440). Short pieces (too short to be tracks) continue its first track
+    until frame 500: at a trial's start such pieces showed a walker's shoulder behind
+    while the walker ahead appeared 0.5 m farther on, and the two were linked. Where
+    the pieces put the walker at the resumed track's place, the link stays a
+    candidate; 0.6 m behind it (0.48 m when the track starts, over the 0.33 m
+    ``group_max_distance_m``), it is none."""
+    from crowdmocap.labeling.extensions import TrackExtensions
+    from crowdmocap.labeling.linking import score_candidates
+
+    tracks, flow, rate = _standing_then_hidden(2.0, crowd_speed=0.5)
+    keep = np.array([0, 1, 2])
+    last = tracks.stop - 1
+    for s_last, linked in ((1.0, True), (0.4, False)):
+        ext_last, ext_s = last.copy(), tracks.s_at(np.arange(3), last)
+        ext_last[0], ext_s[0] = 500, s_last
+        found = score_candidates(
+            tracks,
+            keep,
+            flow,
+            rate,
+            LabelingOptions(),
+            extensions=TrackExtensions(ext_last, ext_s),
+        )
+        pairs = list(zip(found.before.tolist(), found.after.tolist(), strict=True))
+        assert ((0, 1) in pairs) is linked, s_last
+
+
 def _four_tracks() -> GroupTracks:
     """Two walkers 0.5 m apart, seen on frames 0-99 (tracks 0 ahead, 1 behind) and
     again on 200-299 (2 ahead, 3 behind), moving 0.01 m per frame."""
