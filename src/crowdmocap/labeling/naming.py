@@ -952,8 +952,12 @@ def _name_participant(
                 keep &= fit[np.arange(n_local), best] < limit
             marker[keep] = best[keep]
         else:
-            # Final round: one fragment per role at a time, longest (well fitting) first.
+            # Final round: one fragment per role at a time, longest (well fitting) first,
+            # each in a free role at its level (a head is not a shoulder, see
+            # ``group_height_gap_m``).
             occupied = np.zeros((n_roles, n_frames), dtype=bool)
+            height_off = np.abs(m_z[:, None] - template[None, :, 1])
+            height_gap = options.group_height_gap_m[1]
             fits = (fit.min(axis=1) < limit) | keep_anyway
             priority = np.where(fits, lengths, -1).astype(np.float64)
             priority[keep_anyway] = np.inf  # the user's fragments first
@@ -964,8 +968,8 @@ def _name_participant(
                     continue
                 a, b = int(starts[f]), int(stops[f])
                 for r in np.argsort(row).tolist():
-                    if fit[f, r] >= limit[f] and not keep_anyway[f]:
-                        continue  # a free role it does not fit (a fifth marker)
+                    if height_off[f, r] > height_gap and not keep_anyway[f]:
+                        continue  # a free role at another level (a fifth marker)
                     if not occupied[r, a:b].any():
                         occupied[r, a:b] = True
                         marker[f] = r
