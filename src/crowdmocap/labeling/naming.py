@@ -49,6 +49,10 @@ HEAD_SIDE_MISMATCH_M = 0.15
 #: 7-8 cm apart, the other pairs 0.29-0.44 m on the project's replays).
 PAIR_MISMATCH_M = 0.1
 PAIR_MATCH_M = 0.05
+#: The final pass gives a fragment a free role only at that role's level: within this
+#: (m) of the role's height in the participant's template (a head stands 0.2-0.35 m
+#: above the shoulders, N 1-3 cm above R).
+ROLE_LEVEL_M = 0.12
 INITIAL_TEMPLATE = np.array([[0.0, 0.2], [0.19, 0.0], [-0.2, 0.0], [-0.1, 0.02]])
 
 
@@ -953,11 +957,9 @@ def _name_participant(
             marker[keep] = best[keep]
         else:
             # Final round: one fragment per role at a time, longest (well fitting) first,
-            # each in a free role at its level (a head is not a shoulder, see
-            # ``group_height_gap_m``).
+            # each in a free role at its level (a head is not a shoulder).
             occupied = np.zeros((n_roles, n_frames), dtype=bool)
-            height_off = np.abs(m_z[:, None] - template[None, :, 1])
-            height_gap = options.group_height_gap_m[1]
+            off_level = np.abs(m_z[:, None] - template[None, :, 1]) > ROLE_LEVEL_M
             fits = (fit.min(axis=1) < limit) | keep_anyway
             priority = np.where(fits, lengths, -1).astype(np.float64)
             priority[keep_anyway] = np.inf  # the user's fragments first
@@ -968,7 +970,7 @@ def _name_participant(
                     continue
                 a, b = int(starts[f]), int(stops[f])
                 for r in np.argsort(row).tolist():
-                    if height_off[f, r] > height_gap and not keep_anyway[f]:
+                    if off_level[f, r] and not keep_anyway[f]:
                         continue  # a free role at another level (a fifth marker)
                     if not occupied[r, a:b].any():
                         occupied[r, a:b] = True

@@ -23,7 +23,7 @@ Two walkers abreast in a jam can pass all of that: a lone shoulder of one beside
 head and shoulder of the other, their shoulders at one level and 0.26 m apart along
 the lane. Their head then tells: a head stands above the middle of its shoulders, but
 here it stands beside one of them. Where the two groups together show a head (a marker
-``group_height_gap_m[1]`` or more above the others) and two shoulder-level markers
+:data:`HEAD_ABOVE_M` or more above the others) and two shoulder-level markers
 :data:`SHOULDER_SPAN_M` or more apart, not all three from one group, on
 :data:`MIN_HEAD_FRAMES` frames or more, the head's median horizontal distance from the
 midpoint of those two must be ``parallel_max_head_offset_m`` at most.
@@ -45,6 +45,9 @@ __all__ = ["join_parallel_groups"]
 SHOULDER_SPAN_M = 0.2
 #: Frames showing a head and both sides needed before the head is read.
 MIN_HEAD_FRAMES = 3
+#: A marker this far (m) above every other of a frame is a head (it stands 0.2-0.35 m
+#: above the shoulders).
+HEAD_ABOVE_M = 0.12
 
 
 def _overlap_rows(tracks: GroupTracks, a: int, b: int) -> tuple[IntArray, IntArray]:
@@ -212,11 +215,10 @@ def join_parallel_groups(
     # A head beside one shoulder, not above their middle: two walkers abreast.
     involved = np.unique([g for _, a, b in candidates for g in (a, b)])
     rows_of = _group_rows(table, group, involved)
-    head_above = options.group_height_gap_m[1]
     candidates = [
         (cost, a, b)
         for cost, a, b in candidates
-        if not head_offset(table, rows_of[a], rows_of[b], head_above)
+        if not head_offset(table, rows_of[a], rows_of[b], HEAD_ABOVE_M)
         > options.parallel_max_head_offset_m
     ]
     if not candidates:

@@ -191,7 +191,7 @@ def test_a_fifth_marker_at_shoulder_height_is_not_named_the_hidden_head():
     seen): the only free role is H, 0.22 m higher. Named by the free role alone it
     was the head (a 28-person circle with dropouts, seed 7: 109 of its 359 ghost
     samples taken). A fragment takes only a free role at its level (within
-    ``group_height_gap_m[1]`` of the role's height): nobody's."""
+    ``ROLE_LEVEL_M`` of the role's height): nobody's."""
     rng = np.random.default_rng(3)
     s, d = single_file(4, 8.0, rng=rng)
     heights = np.array([1.40, 1.45, 1.42, 1.38])
