@@ -124,14 +124,13 @@ def head_offset(
     three from one group, the horizontal distance of the head from their midpoint.
     NaN on fewer than :data:`MIN_HEAD_FRAMES` such frames.
     """
-    frames_a, frames_b = table.frame[rows_a], table.frame[rows_b]
-    common = np.intersect1d(frames_a, frames_b)
+    common = np.intersect1d(table.frame[rows_a], table.frame[rows_b])
+    if common.size < MIN_HEAD_FRAMES:
+        return np.nan
     rows = np.concatenate((rows_a, rows_b))
     side = np.concatenate((np.zeros(rows_a.size, np.int8), np.ones(rows_b.size, np.int8)))
     keep = np.isin(table.frame[rows], common)
     rows, side = rows[keep], side[keep]
-    if common.size < MIN_HEAD_FRAMES:
-        return np.nan
     frames = table.frame[rows]
     order = np.lexsort((-table.z[rows], frames))  # by frame, highest first
     rows, side, frames = rows[order], side[order], frames[order]
