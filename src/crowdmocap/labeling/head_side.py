@@ -52,6 +52,8 @@ def side_by_the_head(
     min_overlap: int,
     match_m: float,
     mismatch_m: float,
+    support: FloatArray | None = None,
+    min_chain_support: float = np.inf,
 ) -> tuple[IntArray, np.ndarray]:
     """Rename the shoulder chains a misfit head contradicts, and name the head.
 
@@ -63,6 +65,10 @@ def side_by_the_head(
     or more, the shoulder's chain takes that role (or, where other fragments hold it
     meanwhile, the shoulder fragment alone); fragments holding it meanwhile give it up
     (and are misfits) when they hold :data:`MAX_HOLDER_SHARE` of its samples or less.
+    The fragment alone is not renamed against the rest of its chain when that rest is
+    named by ``min_chain_support`` samples of ``support`` or more (seen with other
+    markers): a marker continuing one seen beside the body's other markers keeps its
+    name against a misfit at head height (a ghost) seen with it for a moment.
     When then every shoulder seen with the head fits, the head is named.
 
     Parameters
@@ -82,6 +88,9 @@ def side_by_the_head(
         ``(k,)`` first frame and one past the last.
     min_overlap, match_m, mismatch_m
         See above.
+    support, min_chain_support
+        ``(k,)`` samples of each fragment seen with other markers, and the support the
+        rest of a chain needs to keep a fragment's name (None: no such check).
 
     Returns
     -------
@@ -97,6 +106,11 @@ def side_by_the_head(
     lengths = stops - starts
     begin = np.concatenate(([0], np.cumsum(lengths)))
     expected = template[list(SHOULDERS), 0] - template[HEAD, 0]
+    chain_support = (
+        np.zeros(marker.size)
+        if support is None
+        else np.bincount(chain, support, minlength=chain.max() + 1)[chain] - support
+    )
     for f in heads.tolist():
         seen_with = np.flatnonzero(
             np.isin(marker, SHOULDERS) & (starts < stops[f]) & (stops > starts[f])
@@ -114,10 +128,13 @@ def side_by_the_head(
             best = int(np.argmin(miss))
             if best != held and miss[best] <= match_m and miss[held] >= mismatch_m:
                 role = SHOULDERS[best]
-                # The whole chain, or else the fragment seen with the head alone; short
+                # The whole chain, or else the fragment seen with the head alone (not
+                # when the rest of its chain was named beside other markers); short
                 # fragments holding the role meanwhile (a quarter of its samples at
                 # most, together) give it up.
-                for members in (np.flatnonzero(chain == chain[g]), np.array([g])):
+                whole = np.flatnonzero(chain == chain[g])
+                alone = [] if chain_support[g] >= min_chain_support else [np.array([g])]
+                for members in [whole, *alone]:
                     holders = _holders(marker, starts, stops, members, role)
                     if lengths[holders].sum() <= MAX_HOLDER_SHARE * lengths[members].sum():
                         marker[holders] = -1

@@ -1009,11 +1009,14 @@ def _name_participant(
                     marker, misfit, head_like, lat, chain, template,
                     starts, stops, min_overlap=overlap,
                     match_m=HEAD_SIDE_MATCH_M, mismatch_m=HEAD_SIDE_MISMATCH_M,
+                    support=w_inf, min_chain_support=MIN_INFORMED_SAMPLES,
                 )  # fmt: skip
                 # A name whose distance to a marker seen with it misfits their roles.
+                named_fit = np.take_along_axis(fit, np.maximum(marker, 0)[:, None], 1)[:, 0]
                 marker = rename_by_pair_distances(
                     capture, frags, marker, template, w_inf, cost,
                     mismatch_m=PAIR_MISMATCH_M, match_m=PAIR_MATCH_M, interchangeable=(2, 3),
+                    fitting=(marker >= 0) & (named_fit < limit),
                 )  # fmt: skip
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]

@@ -118,6 +118,7 @@ def rename_by_pair_distances(
     min_common_alone: int = 3,
     rigid_m: float = 0.02,
     interchangeable: tuple[int, int] | None = None,
+    fitting: np.ndarray | None = None,
 ) -> IntArray:
     """Rename fragments whose distance to a marker seen with them misfits their roles.
 
@@ -131,9 +132,11 @@ def rename_by_pair_distances(
     keep their names (the weaker may be a ghost beside a marker, whose name must not
     move the marker's). Two lone names with no support apart from each other, seen
     together at a rigid distance, are mended when exactly one can be (see
-    ``min_common_alone``). Roles ``interchangeable`` (R and N, 7-8 cm apart) are taken for
-    either: a misfit between them is no reason, nor is one of them a remedy for the
-    other.
+    ``min_common_alone``), except a name that ``fitting`` says fits its marker's place on
+    the body: a ghost beside a lone marker for a few frames, at the distance of two
+    roles, must not rename a marker whose name fits. Roles ``interchangeable`` (R and N,
+    7-8 cm apart) are taken for either: a misfit between them is no reason, nor is one
+    of them a remedy for the other.
 
     Parameters
     ----------
@@ -165,6 +168,10 @@ def rename_by_pair_distances(
         the one of the two that can be renamed is, if only one can.
     interchangeable
         Two roles that a pair check does not tell apart.
+    fitting
+        ``(k,)`` True where a fragment's name fits its offsets and height within the
+        naming's misfit limit; such a name is kept when neither name of a pair has
+        support apart from the pair. None: every name may be mended.
 
     Returns
     -------
@@ -225,7 +232,7 @@ def rename_by_pair_distances(
         if own.max() >= min_support and own.min() <= own.max() / 2:
             tried = [fa if own[0] < own[1] else fb]
         elif own.max() <= 0 and n_common[p] >= min_common_alone and spread[p] < rigid_m:
-            tried = [fa, fb]
+            tried = [f for f in (fa, fb) if fitting is None or not fitting[f]]
         else:
             continue
         renames = [(f, role) for f in tried if (role := _free_fit(f)) >= 0]

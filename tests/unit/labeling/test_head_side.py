@@ -62,3 +62,33 @@ def test_a_short_fragment_holding_the_role_gives_it_up_a_long_one_does_not():
     marker, misfit = side_by_the_head(*_scene(0.19, 3, blocker=60), **KW)
     assert marker.tolist() == [3, -1, 1]
     assert misfit.tolist() == [False, True, False]
+
+
+def test_a_shoulder_continuing_a_chain_named_beside_other_markers_keeps_its_name():
+    """A 20_2 replay (from 50 s, seed 12): a left shoulder named L for seconds beside the
+    walker's other markers, lost for a few frames, then seen alone (fragment 0, frames
+    0-99, the same chain as fragment 2 on 100-399); a misfit at head height (a ghost,
+    fragment 1) beside it for 30 frames reads it as N; N is held on 150-299 by fragment 3,
+    so the whole chain cannot move. Without the chain's support the shoulder alone is
+    renamed; with it (the rest of the chain seen with other markers) it keeps its name
+    and the misfit stays a misfit."""
+    lengths = np.array([100, 30, 300, 150])
+    starts = np.array([0, 40, 100, 150])
+    stops = starts + lengths
+    lat = np.concatenate(
+        [np.full(100, 0.05), np.full(30, 0.05 + 0.1), np.full(300, 0.05), np.full(150, 0.3)]
+    )
+    marker = np.array([1, -1, 1, 3])
+    misfit = np.array([False, True, False, False])
+    head_like = np.array([False, True, False, False])
+    chain = np.array([0, 1, 0, 3])
+    scene = (marker, misfit, head_like, lat, chain, TEMPLATE, starts, stops)
+    out, _ = side_by_the_head(*scene, **KW)
+    assert out.tolist() == [3, 0, 1, 3]
+    support = np.array([0.0, 0.0, 300.0, 150.0])
+    out, out_misfit = side_by_the_head(*scene, **KW, support=support, min_chain_support=12)
+    assert out.tolist() == [1, -1, 1, 3]
+    assert out_misfit.tolist() == [False, True, False, False]
+    # The same fragment in a chain seen alone (no support apart from it) is renamed.
+    out, _ = side_by_the_head(*scene, **KW, support=np.zeros(4), min_chain_support=12)
+    assert out.tolist() == [3, 0, 1, 3]

@@ -103,3 +103,27 @@ def test_two_lone_names_beside_each_other_are_mended_when_only_one_can_be():
             mismatch_m=0.1, match_m=0.05, interchangeable=(R, N),
         )  # fmt: skip
         assert out.tolist() == expected
+
+
+def test_a_fitting_lone_name_is_not_mended_to_suit_a_ghost_beside_it():
+    """A 20_2 replay (from 40 s, seed 12): a lone left shoulder whose name fits its place
+    on the body shares four frames with a ghost named N 8 cm from it (the distance of R
+    and N, rigid); neither is seen with anything else. Renaming the shoulder R would
+    suit the ghost; a name that fits is kept (``fitting``). A misfitting name beside
+    the same point is still mended."""
+    cap = _capture([(0, 184, (0, 0.19, 0.0)), (100, 104, (0, 0.11, 0.03))])
+    marker = np.array([L, N])
+    cost = np.tile([0.5, 0.1, 0.2, 0.3], (2, 1))
+    kw = {"mismatch_m": 0.1, "match_m": 0.05, "interchangeable": (R, N)}
+    support = np.full(2, 4.0)
+    out = rename_by_pair_distances(cap, np.arange(2), marker, TEMPLATE, support, cost, **kw)
+    assert out.tolist() == [R, N]  # without ``fitting``: renamed to suit the ghost
+    fits = np.array([True, True])
+    out = rename_by_pair_distances(
+        cap, np.arange(2), marker, TEMPLATE, support, cost, **kw, fitting=fits
+    )
+    assert out.tolist() == [L, N]
+    out = rename_by_pair_distances(
+        cap, np.arange(2), marker, TEMPLATE, support, cost, **kw, fitting=~fits
+    )
+    assert out.tolist() == [R, N]
