@@ -1012,11 +1012,11 @@ def _name_participant(
                     support=w_inf, min_chain_support=MIN_INFORMED_SAMPLES,
                 )  # fmt: skip
                 # A name whose distance to a marker seen with it misfits their roles.
-                named_fit = np.take_along_axis(fit, np.maximum(marker, 0)[:, None], 1)[:, 0]
+                named_cost = np.take_along_axis(cost, np.maximum(marker, 0)[:, None], 1)[:, 0]
                 marker = rename_by_pair_distances(
                     capture, frags, marker, template, w_inf, cost,
                     mismatch_m=PAIR_MISMATCH_M, match_m=PAIR_MATCH_M, interchangeable=(2, 3),
-                    fitting=(marker >= 0) & (named_fit < limit),
+                    fitting=(marker >= 0) & (named_cost < limit),
                 )  # fmt: skip
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]
