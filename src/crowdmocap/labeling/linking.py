@@ -28,6 +28,7 @@ from crowdmocap.labeling._tables import FloatArray, IntArray, circular_differenc
 from crowdmocap.labeling.continuity import continuation_pairs
 from crowdmocap.labeling.extensions import TrackExtensions
 from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.stature import height_penalty
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, alive_table, order_crossings
 
 __all__ = [
@@ -374,6 +375,7 @@ def score_candidates(
     extensions: TrackExtensions | None = None,
     alive: IntArray | None = None,
     pairs: tuple[IntArray, IntArray] | None = None,
+    head_z: FloatArray | None = None,
 ) -> LinkCandidates:
     """Score every plausible link between the tracks ``keep``.
 
@@ -385,7 +387,9 @@ def score_candidates(
     further, in stop-and-go, a prediction from the short piece is no better than one
     from the track's end.) ``alive``: :func:`~crowdmocap.labeling.tracks.alive_table`
     of ``keep`` when already built. ``pairs``: score only these ``(before, after)``
-    track pairs (those in the gates are returned).
+    track pairs (those in the gates are returned). ``head_z``: head height of every
+    group (:func:`~crowdmocap.labeling.stature.group_head_heights`); a link between two
+    heads of different heights costs extra (``link_height_weight_m_per_m``).
     """
     a, b = _candidate_pairs(tracks, keep, frame_rate, options) if pairs is None else pairs
     period = tracks.period
@@ -484,6 +488,12 @@ def score_candidates(
     a, b, cost, gap_s, end_a, start_b, s_end, s_start = (
         x[ok] for x in (a, b, cost, gap_s, end_a, start_b, s_end, s_start)
     )
+    if head_z is not None and a.size and options.link_height_weight_m_per_m > 0:
+        cost = cost + height_penalty(
+            head_z, a, b,
+            tolerance_m=options.link_height_tolerance_m,
+            weight=options.link_height_weight_m_per_m,
+        )  # fmt: skip
     # Single file: a link that swaps the walker with a neighbour, or hides it where
     # another track is seen, costs extra.
     if a.size and options.link_order_penalty_m > 0:
@@ -684,6 +694,7 @@ def link_groups(
     forbidden: tuple[tuple[int, int], ...] = (),
     continuity: ContinuityLinks | None = None,
     extensions: TrackExtensions | None = None,
+    head_z: FloatArray | None = None,
 ) -> Linking:
     """Link the tracks ``keep`` into chains by a global assignment.
 
@@ -710,6 +721,9 @@ def link_groups(
     extensions
         Where each track's walker was last seen
         (:func:`~crowdmocap.labeling.extensions.track_extensions`).
+    head_z
+        Head height of every group, NaN unknown
+        (:func:`~crowdmocap.labeling.stature.group_head_heights`).
 
     Returns
     -------
@@ -728,6 +742,7 @@ def link_groups(
         continuity=continuity,
         extensions=extensions,
         alive=alive,
+        head_z=head_z,
     )
     n = tracks.n_groups
     # A track riding on another costs less to leave unlinked (see riding_tracks).
@@ -741,7 +756,7 @@ def link_groups(
             return score_candidates(
                 tracks, keep, flow, frame_rate, options,
                 gate_scale=gate_scale * ORDER_WIDE_GATE, continuity=continuity,
-                extensions=extensions, alive=alive, pairs=(before, after),
+                extensions=extensions, alive=alive, pairs=(before, after), head_z=head_z,
             )  # fmt: skip
 
         chosen, cand = _keep_single_file_order(

@@ -93,6 +93,12 @@ class LabelingOptions:
         tracks before (after) the gaps are not seen together, the one ended (not yet
         started) is carried along the crowd's flow for up to this long to compare
         them. 0: only tracks seen together are compared.
+    link_height_weight_m_per_m, link_height_tolerance_m
+        A link between two groups that both show their head costs this many metres per
+        metre the heads' heights differ by beyond the tolerance (at most
+        :data:`~crowdmocap.labeling.stature.MAX_HEIGHT_COST_M`; see
+        :mod:`~crowdmocap.labeling.stature`): two walkers hidden side by side are told
+        apart by their statures. 0 turns it off.
     link_relax_scales
         With a known participant count and too many chains, the linking is re-run with
         gates and no-link cost scaled by each of these in turn (default: none; chains
@@ -290,6 +296,8 @@ class LabelingOptions:
     link_no_link_cost_m: float = 0.7
     link_order_penalty_m: float = 0.5
     link_order_carry_s: float = 2.0
+    link_height_weight_m_per_m: float = 10.0
+    link_height_tolerance_m: float = 0.015
     link_relax_scales: tuple[float, ...] = ()
     assign_mean_distance_m: float = 0.15
     assign_max_distance_m: float = 0.35
@@ -436,6 +444,12 @@ class LabelingOptions:
             )
         if not self.order_reach_s >= 0:
             raise ConfigError(f"Expected order_reach_s >= 0, but got {self.order_reach_s!r}.")
+        for name in ("link_height_weight_m_per_m", "link_height_tolerance_m"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(
+                    f"Expected {name} >= 0 (weight 0 turns the height cost off), "
+                    f"but got {getattr(self, name)!r}."
+                )
         if self.order_min_samples < 2:
             raise ConfigError(
                 f"Expected order_min_samples >= 2 (a fragment must travel), "

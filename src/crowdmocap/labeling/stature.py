@@ -1,0 +1,113 @@
+"""The head height of each group: the stature that tells two walkers apart.
+
+Two walkers next to one another in a jam, both hidden for seconds, reappear at
+places along the lane that fit either one: the linking's costs (the lane distance
+the walkers would need to cover) tie. Their statures rarely do: the head marker of
+one walker stays at one height within millimetres while it walks (5 mm between
+groups of one simulated walker; 3-9 mm between half-second medians of the head
+markers of real walking trials in ``../shared/data/c3d``), and the heads of two
+walkers differ by 7 cm on average. :func:`group_head_heights` reads the head's
+height of every group that shows its head above its shoulders;
+:func:`height_penalty` turns the difference of two groups' heads into a link cost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdmocap.data import Capture
+from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable
+
+__all__ = [
+    "HEAD_ABOVE_M",
+    "LEVEL_M",
+    "MAX_HEIGHT_COST_M",
+    "MIN_HEAD_S",
+    "group_head_heights",
+    "height_penalty",
+]
+
+#: A head stands this far above the group's main level (its shoulders) ...
+HEAD_ABOVE_M = (0.15, 0.45)
+#: ... which a fragment of the group must show (within this) ...
+LEVEL_M = 0.05
+#: ... and the head is seen for this long (seconds) at least.
+MIN_HEAD_S = 0.2
+#: Largest link cost (m) a height difference adds (as much as one neighbour passed in
+#: single file): a ghost taken for a head must not forbid a link.
+MAX_HEIGHT_COST_M = 0.5
+
+
+def group_head_heights(
+    capture: Capture, table: SampleTable, group: IntArray, n_groups: int
+) -> FloatArray:
+    """Height of each group's head (NaN where the group does not show it).
+
+    A group's main level is the sample-weighted median height of its fragments (the
+    shoulders: three of a body's four markers); its head is the sample-weighted mean
+    height of the fragments :data:`HEAD_ABOVE_M` above it, when they hold
+    :data:`MIN_HEAD_S` of samples and a fragment lies within :data:`LEVEL_M` of the
+    main level. A group showing one level only (the head alone, or shoulders only)
+    gets NaN: its level alone does not say which marker it is.
+
+    Parameters
+    ----------
+    capture
+        The capture (its fragments).
+    table
+        Its samples in lane coordinates (``z`` above the aligned floor).
+    group
+        ``(n_fragments,)`` group of each fragment, -1 for none.
+    n_groups
+        Number of groups.
+
+    Returns
+    -------
+    FloatArray
+        ``(n_groups,)`` head heights (m).
+    """
+    out = np.full(n_groups, np.nan)
+    n_frag = capture.n_fragments
+    samples = np.bincount(table.fragment, minlength=n_frag).astype(np.float64)
+    height = np.bincount(table.fragment, table.z, minlength=n_frag) / np.maximum(samples, 1)
+    frags = np.flatnonzero((group >= 0) & (samples > 0))
+    if frags.size == 0:
+        return out
+    frags = frags[np.lexsort((height[frags], group[frags]))]
+    g, z, w = group[frags], height[frags], samples[frags]
+    cum = np.cumsum(w)
+    first = np.searchsorted(g, np.arange(n_groups))
+    last = np.searchsorted(g, np.arange(n_groups), side="right")
+    before = np.where(first > 0, cum[np.maximum(first - 1, 0)], 0.0)
+    total = np.where(last > first, cum[np.maximum(last - 1, 0)] - before, 0.0)
+    # Weighted median: the first fragment (by height) where half the samples are reached.
+    at = np.clip(np.searchsorted(cum, before + total / 2), first, np.maximum(last - 1, first))
+    main = np.where(last > first, z[np.minimum(at, z.size - 1)], np.nan)
+    rise = z - main[g]
+    head = (rise > HEAD_ABOVE_M[0]) & (rise < HEAD_ABOVE_M[1])
+    level = np.abs(rise) < LEVEL_M
+    head_w = np.bincount(g, w * head, minlength=n_groups)
+    head_z = np.bincount(g, w * z * head, minlength=n_groups)
+    shows_level = np.bincount(g, level, minlength=n_groups) > 0
+    ok = (head_w >= MIN_HEAD_S * capture.frame_rate) & shows_level
+    out[ok] = head_z[ok] / head_w[ok]
+    return out
+
+
+def height_penalty(
+    head_z: FloatArray,
+    before: IntArray,
+    after: IntArray,
+    *,
+    tolerance_m: float,
+    weight: float,
+    cap_m: float = MAX_HEIGHT_COST_M,
+) -> FloatArray:
+    """Link cost (m) of the heads' height difference of the groups ``before``/``after``.
+
+    ``weight`` times the difference beyond ``tolerance_m``, at most ``cap_m`` (a ghost
+    taken for a head must not forbid a link); 0 where either head is unknown.
+    """
+    dh = np.abs(head_z[before] - head_z[after])
+    penalty = np.minimum(weight * np.maximum(dh - tolerance_m, 0.0), cap_m)
+    return np.where(np.isfinite(dh), penalty, 0.0)
