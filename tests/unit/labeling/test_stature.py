@@ -73,7 +73,7 @@ def test_two_walkers_hidden_side_by_side_are_told_apart_by_their_heads():
         for d, head in ((0.25, 1.70), (-0.25, 1.75)):
             if a == back:
                 d = -d  # the two reappear on each other's side of the lane
-            pieces += [(a, b, 1.0, d, head), (a, b, 1.0, d + 0.2, 1.40), (a, b, 1.0, d - 0.2, 1.40)]
+            pieces += [(a, b, 1.0, d, head), (a, b, 1.0, d + 0.2, 1.4), (a, b, 1.0, d - 0.2, 1.4)]
     pieces += [(0, n, 4.0, 0.0, 1.75), (0, n, 4.0, 0.2, 1.45)]
     cap = _capture(pieces)
     table = SampleTable.build(cap, LANE)
