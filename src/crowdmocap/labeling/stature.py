@@ -3,12 +3,14 @@
 Two walkers next to one another in a jam, both hidden for seconds, reappear at
 places along the lane that fit either one: the linking's costs (the lane distance
 the walkers would need to cover) tie. Their statures rarely do: the head marker of
-one walker stays at one height within millimetres while it walks (5 mm between
-groups of one simulated walker; 3-9 mm between half-second medians of the head
-markers of real walking trials in ``../shared/data/c3d``), and the heads of two
-walkers differ by 7 cm on average. :func:`group_head_heights` reads the head's
-height of every group that shows its head above its shoulders;
-:func:`height_penalty` turns the difference of two groups' heads into a link cost.
+one walker stays at one height within millimetres while it walks (a standard
+deviation of 5 mm between the head fragments of one simulated walker; 3-9 mm between
+half-second medians of the head markers of four real walking trials in
+``../shared/data/c3d``, 23 mm on a fifth), while the statures of a crowd spread by
+7 cm (standard deviation of the 24-person CroMa file's walkers).
+:func:`group_head_heights` reads the head's height of every group that shows its
+head above its shoulders; :func:`height_penalty` turns the difference of two groups'
+heads into a link cost.
 """
 
 from __future__ import annotations
