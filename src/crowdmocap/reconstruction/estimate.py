@@ -52,6 +52,7 @@ from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import Lane
 from crowdmocap.reconstruction._windows import WindowSums
 from crowdmocap.reconstruction.calibration import Calibration, calibrate, fill_ends_in_turn
+from crowdmocap.reconstruction.crowd_path import bend_ends, lateral_profile
 from crowdmocap.reconstruction.gaps import find_gaps, gap_frames
 from crowdmocap.reconstruction.lane_fill import extend_ends, fill_lane, unwrap_along_lane
 from crowdmocap.reconstruction.lone_runs import jumping_lone_runs, reread_lone_runs
@@ -503,6 +504,14 @@ def _estimate_default(
             end_lengths_s=end_lengths if options.calibrate else (),
         )  # fmt: skip
         s1 = _second_pass(s, s1, has, gaps, source, cal, fr, lane.length, (vw, ew, vmax, amax))
+    if options.end_path_share > 0:
+        # The trial's ends follow part of the crowd's swing across the lane.
+        # Bins from the first sample: the same bins whichever way the data are turned.
+        origin = float(s[has][0]) if has.any() else 0.0
+        profile = lateral_profile(s, d, has, lane.length, origin)
+        d1 = bend_ends(
+            d1, s1, has, profile, length=lane.length, share=options.end_path_share, origin=origin
+        )
     xy = lane.from_lane(s1, d1)
     out = np.concatenate((xy, z1[..., None]), axis=-1)
     out[has] = centre[has]

@@ -91,6 +91,11 @@ class EstimationOptions:
         seen with others (:func:`~crowdmocap.reconstruction.marker_centres.anchor_centres`);
         the correction interpolated from the nearest such frames relaxes with this
         time constant (seconds) towards its local mean. 0 turns it off.
+    end_path_share
+        Default method: before a participant's first sample and after its last, its
+        place across the lane follows this share of the crowd's swing across the lane
+        between where it was last seen and where its end takes it
+        (:func:`~crowdmocap.reconstruction.crowd_path.bend_ends`). 0 holds its own level.
     anchor_baseline_s
         Default method: half-window (seconds) of that local mean.
     calibrate
@@ -136,6 +141,7 @@ class EstimationOptions:
     twist_threshold_deg: float = 12.0
     anchor_decay_s: float = 1.0
     anchor_baseline_s: float = 2.0
+    end_path_share: float = 0.5
     calibrate: bool = True
     max_window_s: float = 4.5
     outlier_tolerance: float = 0.05
@@ -207,6 +213,11 @@ class EstimationOptions:
         if not self.anchor_baseline_s > 0:
             raise ConfigError(
                 f"Expected anchor_baseline_s > 0, but got {self.anchor_baseline_s!r}."
+            )
+        if not 0 <= self.end_path_share <= 1:
+            raise ConfigError(
+                f"Expected 0 <= end_path_share <= 1, but got {self.end_path_share!r}.",
+                hint="use 0 to hold each participant's own level across the lane at the ends",
             )
         if self.min_samples_factor < 1:
             raise ConfigError(
