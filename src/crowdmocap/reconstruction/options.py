@@ -91,13 +91,13 @@ class EstimationOptions:
         seen with others (:func:`~crowdmocap.reconstruction.marker_centres.anchor_centres`);
         the correction interpolated from the nearest such frames relaxes with this
         time constant (seconds) towards its local mean. 0 turns it off.
+    anchor_baseline_s
+        Default method: half-window (seconds) of that local mean.
     end_path_share
         Default method: before a participant's first sample and after its last, its
         place across the lane follows this share of the crowd's swing across the lane
         between where it was last seen and where its end takes it
         (:func:`~crowdmocap.reconstruction.crowd_path.bend_ends`). 0 holds its own level.
-    anchor_baseline_s
-        Default method: half-window (seconds) of that local mean.
     calibrate
         Default method: choose between lane interpolation and neighbours by hiding
         artificial gaps of well-measured stretches (self-calibration). False: lane
