@@ -18,10 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from crowdmocap.data import Capture
-from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable
+from crowdmocap.labeling._tables import FloatArray, IntArray, SampleTable, fragment_mean
 
 __all__ = [
-    "HEAD_ABOVE_M",
+    "HEAD_RISE_M",
     "LEVEL_M",
     "MAX_HEIGHT_COST_M",
     "MIN_HEAD_S",
@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 #: A head stands this far above the group's main level (its shoulders) ...
-HEAD_ABOVE_M = (0.15, 0.45)
+HEAD_RISE_M = (0.15, 0.45)
 #: ... which a fragment of the group must show (within this) ...
 LEVEL_M = 0.05
 #: ... and the head is seen for this long (seconds) at least.
@@ -47,7 +47,7 @@ def group_head_heights(
 
     A group's main level is the sample-weighted median height of its fragments (the
     shoulders: three of a body's four markers); its head is the sample-weighted mean
-    height of the fragments :data:`HEAD_ABOVE_M` above it, when they hold
+    height of the fragments :data:`HEAD_RISE_M` above it, when they hold
     :data:`MIN_HEAD_S` of samples and a fragment lies within :data:`LEVEL_M` of the
     main level. A group showing one level only (the head alone, or shoulders only)
     gets NaN: its level alone does not say which marker it is.
@@ -69,10 +69,9 @@ def group_head_heights(
         ``(n_groups,)`` head heights (m).
     """
     out = np.full(n_groups, np.nan)
-    n_frag = capture.n_fragments
-    samples = np.bincount(table.fragment, minlength=n_frag).astype(np.float64)
-    height = np.bincount(table.fragment, table.z, minlength=n_frag) / np.maximum(samples, 1)
-    frags = np.flatnonzero((group >= 0) & (samples > 0))
+    samples = capture.fragment_length.astype(np.float64)
+    height = fragment_mean(table.z, capture.fragment_offset)
+    frags = np.flatnonzero(group >= 0)
     if frags.size == 0:
         return out
     frags = frags[np.lexsort((height[frags], group[frags]))]
@@ -86,7 +85,7 @@ def group_head_heights(
     at = np.clip(np.searchsorted(cum, before + total / 2), first, np.maximum(last - 1, first))
     main = np.where(last > first, z[np.minimum(at, z.size - 1)], np.nan)
     rise = z - main[g]
-    head = (rise > HEAD_ABOVE_M[0]) & (rise < HEAD_ABOVE_M[1])
+    head = (rise > HEAD_RISE_M[0]) & (rise < HEAD_RISE_M[1])
     level = np.abs(rise) < LEVEL_M
     head_w = np.bincount(g, w * head, minlength=n_groups)
     head_z = np.bincount(g, w * z * head, minlength=n_groups)
