@@ -27,6 +27,13 @@ here it stands beside one of them. Where the two groups together show a head (a 
 :data:`SHOULDER_SPAN_M` or more apart, not all three from one group, on
 :data:`MIN_HEAD_FRAMES` frames or more, the head's median horizontal distance from the
 midpoint of those two must be ``parallel_max_head_offset_m`` at most.
+
+Joins are made in order of increasing median distance with complete linkage: two
+joined sets of groups may hold no pair of groups that is seen together for
+``parallel_min_overlap_s`` or more without fitting one body itself. A short shoulder of
+one walker between two abreast neighbours fits a body with each of them; without the
+rule it chained the two into one group (24_1 from 0 s, seed 12: three walkers' markers
+in one group for 10 s).
 """
 
 from __future__ import annotations
@@ -256,12 +263,29 @@ def join_parallel_groups(
     apart = [
         (int(group[x]), int(group[y])) for x, y in forbidden if group[x] >= 0 and group[y] >= 0
     ]
+    fits = {(a, b) for _, a, b in candidates}
+
+    def unfit(ma: list[int], mb: list[int]) -> bool:
+        """True when a group of one set and one of the other are seen together apart.
+
+        Complete linkage: every two members seen together on ``min_frames`` or more
+        must fit one body themselves. Else a short shoulder of one walker, fitting two
+        abreast neighbours each, would chain them into one group.
+        """
+        for x in ma:
+            for y in mb:
+                if (min(x, y), max(x, y)) in fits:
+                    continue
+                if _overlap_rows(tracks, x, y)[0].size >= min_frames:
+                    return True
+        return False
+
     joins: list[tuple[int, int, float]] = []
     for cost, a, b in candidates:
         ra, rb = root(a), root(b)
         if ra == rb or any({root(x), root(y)} == {ra, rb} for x, y in apart):
             continue
-        if too_many(members[ra], members[rb]):
+        if too_many(members[ra], members[rb]) or unfit(members[ra], members[rb]):
             continue
         parent[rb] = ra
         members[ra].extend(members.pop(rb))

@@ -161,3 +161,26 @@ def test_head_offset_reads_the_head_against_the_middle_of_both_sides():
     assert head_offset(table, one, rows[1], 0.12) == pytest.approx(0.1, abs=1e-9)
     assert np.isnan(head_offset(table, one[[0, 1, n, n + 1]], rows[1][:2], 0.12))
     assert np.isnan(head_offset(table, np.concatenate(rows[:3]), rows[3], 0.12))
+
+
+def test_a_shoulder_between_two_walkers_does_not_chain_them_into_one():
+    """Three shoulders at one level in a jam, as on a CroMa replay (24_1 from 0 s, seed
+    12): a walker's lone left shoulder, a neighbour's 0.4 m ahead along the lane, and
+    between them, 0.18 m ahead of the first, a third walker's shoulder. The middle one
+    fits one turned body with either outer one (each pair alone is joined); the outer
+    two, 0.4 m apart along the lane, do not. Complete linkage: the middle one joins the
+    nearer (the first), and the second stays apart, not chained in through it."""
+    n = 120
+    s = 1.0 + 0.2 * np.arange(n) / RATE
+    dense = np.full((n, 3, 3), np.nan)
+    for k, (ds, d) in enumerate(((0.0, 0.0), (0.18, 0.05), (0.4, 0.0))):
+        dense[:, k, :2] = LANE.from_lane(s + ds, np.full(n, d))
+        dense[:, k, 2] = 1.42
+    for pair in ((0, 1), (1, 2)):
+        before, after, _ = _join(dense[:, pair])
+        assert before[0] != before[1], pair
+        assert after[0] == after[1], pair
+    before, after, n_groups = _join(dense)
+    assert len(set(before.tolist())) == 3
+    assert after[0] == after[1] != after[2]
+    assert n_groups == 2
