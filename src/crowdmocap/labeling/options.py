@@ -68,7 +68,7 @@ class LabelingOptions:
         group's own velocity, gaps up to ``link_max_gap_s``).
     link_search_gap_s
         Longest gap considered by the global assignment with the ``"either"`` and
-        ``"flow"`` predictors, in seconds (a walker in a dense jam may be hidden for 10 s).
+        ``"flow"`` predictors, in seconds (a walker in a dense jam may be hidden for 12 s).
     link_overlap_s
         Longest time two groups of one participant may overlap and still be linked.
     link_gate_m
@@ -289,7 +289,7 @@ class LabelingOptions:
     max_markers: int = 4
     track_min_duration_s: float = 0.25
     link_predictor: str = "either"
-    link_search_gap_s: float = 12.0
+    link_search_gap_s: float = 16.0
     link_overlap_s: float = 1.0
     link_gate_m: float = 0.4
     link_gate_growth_m_per_s: float = 0.12

@@ -152,18 +152,19 @@ def test_a_walker_standing_while_the_crowd_flows_is_linked_by_its_own_speed():
     assert either.cost[0] < 0.01
 
 
-def test_a_walker_hidden_eleven_seconds_is_still_a_link_candidate():
-    """A walker standing hidden for 11 s in a jam (a real-oval replay hid one for 10.2 s,
-    and its track was linked to its neighbour's instead) is searched by default
-    (``link_search_gap_s`` 12 s); with the former 10 s it is no candidate."""
+def test_a_walker_hidden_twelve_and_a_half_seconds_is_still_a_link_candidate():
+    """A walker standing hidden for 12.5 s in a jam (a 24-person real-oval replay hid one
+    for 12.5 s, and a neighbour's chain took its next piece; an earlier one hid one for
+    10.2 s) is searched by default (``link_search_gap_s`` 16 s); with the former 12 s
+    it is no candidate."""
     from crowdmocap.labeling.linking import score_candidates
 
-    tracks, flow, rate = _standing_then_hidden(11.0)
+    tracks, flow, rate = _standing_then_hidden(12.5)
     keep = np.array([0, 1, 2])
     found = score_candidates(tracks, keep, flow, rate, LabelingOptions())
     assert list(zip(found.before.tolist(), found.after.tolist(), strict=True)) == [(0, 1)]
     assert found.cost[0] < 0.01
-    short = score_candidates(tracks, keep, flow, rate, LabelingOptions(link_search_gap_s=10.0))
+    short = score_candidates(tracks, keep, flow, rate, LabelingOptions(link_search_gap_s=12.0))
     assert short.before.size == 0
 
 
