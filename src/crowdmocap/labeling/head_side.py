@@ -69,7 +69,9 @@ def side_by_the_head(
     named by ``min_chain_support`` samples of ``support`` or more (seen with other
     markers): a marker continuing one seen beside the body's other markers keeps its
     name against a misfit at head height (a ghost) seen with it for a moment.
-    When then every shoulder seen with the head fits, the head is named.
+    When then every shoulder seen with the head fits, the head is named. A misfit
+    seen for ``min_overlap`` frames or more with a fragment named ``H`` is left alone:
+    a body has one head, and the named one is the witness.
 
     Parameters
     ----------
@@ -112,6 +114,12 @@ def side_by_the_head(
         else np.bincount(chain, support, minlength=chain.max() + 1)[chain] - support
     )
     for f in heads.tolist():
+        # A body has one head: a head named meanwhile is the witness, and the misfit
+        # beside it (a ghost, or a neighbour's head) says nothing of the shoulders.
+        named = np.flatnonzero(marker == HEAD)
+        common = np.minimum(stops[named], stops[f]) - np.maximum(starts[named], starts[f])
+        if (common >= min_overlap).any():
+            continue
         seen_with = np.flatnonzero(
             np.isin(marker, SHOULDERS) & (starts < stops[f]) & (stops > starts[f])
         )

@@ -92,3 +92,25 @@ def test_a_shoulder_continuing_a_chain_named_beside_other_markers_keeps_its_name
     # The same fragment in a chain seen alone (no support apart from it) is renamed.
     out, _ = side_by_the_head(*scene, **KW, support=np.zeros(4), min_chain_support=12)
     assert out.tolist() == [3, 0, 1, 3]
+
+
+def test_a_misfit_beside_a_named_head_says_nothing_of_the_shoulders():
+    """A 20_2 replay (from 55 s, seed 14): at the trial's start a walker shows its head
+    (named H) and its left shoulder (named L, fitting); a ghost at head height, seen with
+    both for 16 frames, read the shoulder as N and renamed it, so the centre lay 0.3 m
+    to one side. A body has one head: beside the named one, the misfit is no witness and
+    nothing changes. With the named head seen before the misfit only, or without it,
+    the misfit still renames the shoulder (and is named H)."""
+    marker, misfit, head_like, lat, chain, template, starts, stops = _scene(-0.1, 1)
+    for head_stop, expected in ((78, [1, -1, 0]), (40, [3, 0, 0])):
+        # Fragment 2: a head named H on frames 0 to head_stop (the misfit: 40-69).
+        scene = (
+            np.append(marker, 0), np.append(misfit, False), np.append(head_like, True),
+            np.concatenate((lat, np.full(head_stop, 0.05))), np.append(chain, 2), template,
+            np.append(starts, 0), np.append(stops, head_stop),
+        )  # fmt: skip
+        out, out_misfit = side_by_the_head(*scene, **KW)
+        assert out.tolist() == expected, head_stop
+        assert out_misfit.tolist() == [False, expected[1] < 0, False], head_stop
+    out, _ = side_by_the_head(*_scene(-0.1, 1), **KW)
+    assert out.tolist() == [3, 0]
