@@ -24,6 +24,24 @@ from crowdmocap.errors import InvalidDataError
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
+#: Rows multiplied at once by :func:`_times`. numpy hands a product to BLAS, and
+#: OpenBLAS shares one above about 260,000 multiply-adds between threads, which wait
+#: for each other on a busy machine: the 421,305 samples of a 16-person minute took
+#: 0.17 s instead of 5 ms on two cores beside another job. Blocks of 4,096 rows stay
+#: on one thread, and each row is computed as in one product (same values).
+_ROWS_PER_PRODUCT = 4096
+
+
+def _times(points: FloatArray, matrix: FloatArray) -> FloatArray:
+    """``points @ matrix`` for ``(..., 3)`` points, a C-contiguous table in row blocks."""
+    if points.ndim != 2 or points.shape[0] <= _ROWS_PER_PRODUCT or not points.flags.c_contiguous:
+        return np.asarray(points @ matrix, dtype=np.float64)
+    out = np.empty((points.shape[0], matrix.shape[1]))
+    for begin in range(0, points.shape[0], _ROWS_PER_PRODUCT):
+        block = slice(begin, begin + _ROWS_PER_PRODUCT)
+        np.matmul(points[block], matrix, out=out[block])
+    return out
+
 
 @dataclass(frozen=True)
 class Alignment:
@@ -64,11 +82,11 @@ class Alignment:
 
     def apply(self, points: FloatArray) -> FloatArray:
         """Map ``(..., 3)`` input points (metres) into the lane frame."""
-        return np.asarray(points, dtype=np.float64) @ self.rotation.T + self.translation
+        return _times(np.asarray(points, dtype=np.float64), self.rotation.T) + self.translation
 
     def invert(self, points: FloatArray) -> FloatArray:
         """Map ``(..., 3)`` lane-frame points back to the input frame (metres)."""
-        return (np.asarray(points, dtype=np.float64) - self.translation) @ self.rotation
+        return _times(np.asarray(points, dtype=np.float64) - self.translation, self.rotation)
 
     def compose(self, other: Alignment) -> Alignment:
         """Return the transform ``other`` applied after ``self``."""
