@@ -54,6 +54,12 @@ def _check_coordinates(capture: Capture) -> None:
     """Refuse samples too far away for any capture volume (corrupt data, wrong units)."""
     if capture.n_samples == 0:
         return
+    # Two reductions over every coordinate first (NaN left out): the rows are looked
+    # at only when some coordinate lies too far.
+    high = float(np.fmax.reduce(capture.samples, axis=None))
+    low = float(np.fmin.reduce(capture.samples, axis=None))
+    if not (high > _MAX_COORDINATE_M or -low > _MAX_COORDINATE_M):
+        return
     far = np.abs(capture.samples).max(axis=1) > _MAX_COORDINATE_M
     if far.any():
         worst = float(np.abs(capture.samples).max())

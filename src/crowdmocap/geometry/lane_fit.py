@@ -114,13 +114,18 @@ def _stadium_distance(params: FloatArray, xy: FloatArray) -> FloatArray:
 
 def _stadium_jacobian(params: FloatArray, xy: FloatArray) -> FloatArray:
     """``(n, 5)`` Jacobian of :func:`_stadium_distance` in the parameters."""
+    return _jacobian_at(params, _local(params, xy))
+
+
+def _jacobian_at(params: FloatArray, local: tuple[FloatArray, ...]) -> FloatArray:
+    """:func:`_stadium_jacobian` from the points' :func:`_local` coordinates."""
     angle = params[2]
     c, s = np.cos(angle), np.sin(angle)
-    u, v, arc_x, rho = _local(params, xy)
+    u, v, arc_x, rho = local
     safe = np.where(rho > 0, rho, 1.0)
     nu = np.where(rho > 0, arc_x / safe, 0.0)  # outward normal in the oval frame
     nv = np.where(rho > 0, v / safe, 1.0)
-    jac = np.empty((xy.shape[0], 5))
+    jac = np.empty((u.shape[0], 5))
     # d depends on the point through the outward normal n: dd/dc = -n (world frame).
     jac[:, 0] = -(c * nu - s * nv)
     jac[:, 1] = -(s * nu + c * nv)
@@ -176,11 +181,12 @@ def _solve(
     if not free.any():
         return params
     lower = np.array([-np.inf, -np.inf, -np.inf, 0.0, 1e-3])
-    cost = _robust_cost(params, xy)
+    # The point-wise terms at the current parameters are those of the last accepted
+    # trial: each iteration maps the points into the oval frame once per cost.
+    local, dist, root, cost = _evaluate(params, xy)
     for _ in range(max_iterations):
-        dist = _stadium_distance(params, xy)
-        weight = 1.0 / np.sqrt(1.0 + (dist / _F_SCALE_M) ** 2)
-        jac = _stadium_jacobian(params, xy)[:, free]
+        weight = 1.0 / root
+        jac = _jacobian_at(params, local)[:, free]
         normal_matrix = jac.T @ (weight[:, None] * jac)
         gradient = jac.T @ (weight * dist)
         # A whisper of damping keeps undetermined directions (the straights'
@@ -191,14 +197,14 @@ def _solve(
             trial = params.copy()
             trial[free] += step
             trial = np.maximum(trial, lower)
-            trial_cost = _robust_cost(trial, xy)
-            if trial_cost <= cost:
+            trial_terms = _evaluate(trial, xy)
+            if trial_terms[3] <= cost:
                 break
             step = 0.5 * step
         else:
             break
         moved = np.max(np.abs(trial - params))
-        params, cost = trial, trial_cost
+        params, (local, dist, root, cost) = trial, trial_terms
         if moved < 1e-6:
             break
     return params
@@ -305,8 +311,17 @@ def _oval_wins(oval: FloatArray, circle: FloatArray, xy: FloatArray) -> bool:
 
 def _robust_cost(params: FloatArray, xy: FloatArray) -> float:
     """Soft-L1 cost of the fit (what :func:`_solve` minimises)."""
-    z = (_stadium_distance(params, xy) / _F_SCALE_M) ** 2
-    return float(np.sum(2.0 * (np.sqrt(1.0 + z) - 1.0)))
+    return _evaluate(params, xy)[3]
+
+
+def _evaluate(
+    params: FloatArray, xy: FloatArray
+) -> tuple[tuple[FloatArray, ...], FloatArray, FloatArray, float]:
+    """The points' :func:`_local` coordinates, distances, ``sqrt(1 + (d / f)^2)`` and cost."""
+    local = _local(params, xy)
+    dist = local[3] - params[4]
+    root = np.sqrt(1.0 + (dist / _F_SCALE_M) ** 2)
+    return local, dist, root, float(np.sum(2.0 * (root - 1.0)))
 
 
 def _residual_scale(params: FloatArray, xy: FloatArray) -> float:
