@@ -305,9 +305,9 @@ def fit_floor_details(
             hint="check that the capture holds marker data",
         )
     rows = _even_rows(capture.n_samples, options.max_samples)
-    xyz = np.asarray(capture.samples[rows], dtype=np.float64)
+    sampled = np.asarray(capture.samples[rows], dtype=np.float64)
     # Centre for conditioning; slopes do not change.
-    xyz = xyz - np.median(xyz, axis=0)
+    xyz = sampled - np.median(sampled, axis=0)
     method = options.floor
     if options.floor == "regression":
         a, b, scale = _regression_slopes(xyz)
@@ -353,7 +353,6 @@ def fit_floor_details(
         n_fragments = int(group.max()) + 1
     normal = np.array([-a, -b, 1.0]) / np.sqrt(1.0 + a * a + b * b)
     rotation = rotation_to_vertical(normal)
-    sampled = np.asarray(capture.samples[rows], dtype=np.float64)
     heights = sampled[:, 0] * normal[0] + sampled[:, 1] * normal[1] + sampled[:, 2] * normal[2]
     offset, rule = _floor_offset(heights, options)
     alignment = Alignment(rotation, np.array([0.0, 0.0, offset]))
