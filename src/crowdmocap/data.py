@@ -587,9 +587,22 @@ class Labeling:
             When two labeled fragments hold the same marker of the same participant at
             the same frame.
         """
+        shape, keep, flat = self._scatter()
+        positions = np.full((*shape, 3), np.nan)
+        positions.reshape(-1, 3)[flat] = self.capture.samples[keep]
+        return MarkerSet(self.capture.frame_rate, self.participants, self.markers, positions)
+
+    def visible(self) -> NDArray[np.bool_]:
+        """``marker_set().visible`` without the positions (checked in the same way)."""
+        shape, keep, flat = self._scatter()
+        visible = np.zeros(shape, dtype=bool)
+        visible.reshape(-1)[flat] = ~np.isnan(self.capture.samples[keep, 0])
+        return visible
+
+    def _scatter(self) -> tuple[tuple[int, int, int], NDArray[np.bool_], IntArray]:
+        """Shape of a marker set, labeled samples, and their flat (frame, who, marker)."""
         cap = self.capture
         shape = (cap.n_frames, len(self.participants), len(self.markers))
-        positions = np.full((*shape, 3), np.nan)
         frag = cap.sample_fragment()
         keep = self.status[frag] == STATUS_LABELED
         frames = cap.sample_frame()[keep]
@@ -597,5 +610,4 @@ class Labeling:
         which = self.marker[frag[keep]]
         flat = np.ravel_multi_index((frames, who, which), shape)
         self._check_no_overlap()
-        positions.reshape(-1, 3)[flat] = cap.samples[keep]
-        return MarkerSet(cap.frame_rate, self.participants, self.markers, positions)
+        return shape, keep, np.asarray(flat, dtype=np.int64)

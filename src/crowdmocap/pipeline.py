@@ -269,7 +269,7 @@ def summarize(result: Reconstruction) -> dict[str, Any]:
     cap = result.capture
     rate = traj.frame_rate
     markers = lab.markers
-    visible = lab.marker_set().visible  # (n_frames, n_participants, n_markers)
+    visible = lab.visible()  # (n_frames, n_participants, n_markers)
     decisions_by_participant: dict[str, list[dict[str, Any]]] = {}
     for decision in lab.decisions:
         if decision.participant:

@@ -182,7 +182,7 @@ def write_c3d(
             points = point_of_sample[rows]
             block[frames, points, :3] = capture.samples[rows] * scale
             block[frames, points, 3] = 0.0
-            handle.write(block.tobytes())
+            handle.write(block.data)
         size = handle.tell()
         if size % BLOCK:
             handle.write(b"\x00" * (BLOCK - size % BLOCK))

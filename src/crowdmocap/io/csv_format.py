@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from crowdmocap.errors import InvalidDataError
 
-__all__ = ["Column", "float_column", "format_rows", "int_column", "text_column"]
+__all__ = ["Column", "float_column", "format_rows", "int_column", "take_rows", "text_column"]
 
 #: A rendered column: ``(n, width)`` uint8 bytes, NUL where nothing is written.
 Column = NDArray[np.uint8]
@@ -29,7 +29,12 @@ Column = NDArray[np.uint8]
 _PAD = 0
 _GROUP = 4
 #: ``_QUADS[k]`` is the four ASCII digits of ``k`` (``0000`` to ``9999``).
-_QUADS = np.array([list(b"%04d" % k) for k in range(10**_GROUP)], dtype=np.uint8)
+_QUADS = (
+    np.arange(10**_GROUP)[:, None] // 10 ** np.arange(_GROUP - 1, -1, -1) % 10 + ord("0")
+).astype(np.uint8)
+#: The same digits, each row as one 4-byte word: gathering words is about 2.5 times as
+#: fast as gathering rows of bytes.
+_QUAD_WORDS = _QUADS.view(np.uint32).ravel()
 #: Scaled magnitudes from here on are formatted by :func:`numpy.char.mod` (int64 limit).
 _SCALED_LIMIT = 10**18
 _MAX_DECIMALS = 12
@@ -42,7 +47,8 @@ def _zero_filled(out: NDArray[np.uint8], q: NDArray[np.int64]) -> None:
     while stop > 0:
         start = max(0, stop - _GROUP)
         rest, quad = np.divmod(rest, 10**_GROUP)
-        out[:, start:stop] = _QUADS[:, _GROUP - (stop - start) :][quad]
+        digits = _QUAD_WORDS[quad].view(np.uint8).reshape(-1, _GROUP)
+        out[:, start:stop] = digits[:, _GROUP - (stop - start) :]
         stop = start
 
 
@@ -51,7 +57,7 @@ def _signed_digits(q: NDArray[np.int64], negative: NDArray[np.bool_], extra: int
     top = int(q.max()) if q.size else 0
     width = len(str(top))
     out = np.empty((q.size, 1 + width + extra), dtype=np.uint8)
-    out[:, 0] = np.where(negative, ord("-"), _PAD)
+    out[:, 0] = np.where(negative, np.uint8(ord("-")), np.uint8(_PAD))
     _zero_filled(out[:, 1 : 1 + width], q)
     # Leading zeros are padding, except the units digit.
     for column in range(width - 1):
@@ -86,7 +92,7 @@ def float_column(values: NDArray[np.floating], *, decimals: int = 6) -> Column:
     values = np.asarray(values, dtype=np.float64).ravel()
     finite = np.isfinite(values)
     scale = 10**decimals
-    if np.any(np.abs(values[finite]) >= _SCALED_LIMIT / scale):
+    if np.any((np.abs(values) >= _SCALED_LIMIT / scale) & finite):
         text = np.char.mod(f"%.{decimals}f", np.where(finite, values, 0.0)).astype("S")
         matrix = text.view(np.uint8).reshape(values.size, -1).copy()
         matrix[~finite] = _PAD
@@ -111,7 +117,16 @@ def text_column(codes: NDArray[np.integer], names: Sequence[str]) -> Column:
     table = np.zeros((max(len(encoded), 1), width), dtype=np.uint8)
     for k, e in enumerate(encoded):
         table[k, : len(e)] = np.frombuffer(e, dtype=np.uint8)
-    return table[np.asarray(codes, dtype=np.int64)]
+    return take_rows(table, np.asarray(codes, dtype=np.int64))
+
+
+def take_rows(cells: Column, index: NDArray[np.integer]) -> Column:
+    """``cells[index]`` for a rendered column, gathering each row as one item (faster)."""
+    cells = np.ascontiguousarray(cells)
+    if cells.shape[1] == 0:
+        return cells[index]
+    rows = cells.view(np.dtype((np.void, cells.shape[1]))).reshape(cells.shape[0])
+    return rows[index].view(np.uint8).reshape(-1, cells.shape[1])
 
 
 def format_rows(columns: Sequence[Column], *, separator: str = ",") -> bytes:
@@ -143,4 +158,4 @@ def format_rows(columns: Sequence[Column], *, separator: str = ",") -> bytes:
         out[:, at] = ord(separator)
         at += 1
     out[:, -1] = ord("\n")
-    return out.tobytes().replace(b"\x00", b"")
+    return out.tobytes().translate(None, b"\x00")  # drop the padding

@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 from crowdmocap.data import SOURCES, STATUSES, Labeling, Trajectories
 from crowdmocap.errors import InvalidDataError, InvalidFileError
 from crowdmocap.geometry.lane import CircleLane, Lane
-from crowdmocap.io.csv_format import float_column, format_rows, int_column, text_column
+from crowdmocap.io.csv_format import (
+    float_column,
+    format_rows,
+    int_column,
+    take_rows,
+    text_column,
+)
 
 __all__ = [
     "MARKERS_COLUMNS",
@@ -89,14 +95,18 @@ def write_trajectories_csv(
     who = np.repeat(np.arange(n_participants, dtype=np.int64), n_frames)
     source = np.swapaxes(trajectories.source, 0, 1).ravel()
     n_markers = np.swapaxes(trajectories.n_markers, 0, 1).ravel()
+    # Every participant has the same frames: their cells are rendered once (a field's
+    # text does not depend on the other rows).
+    frame_cells = int_column(np.arange(n_frames, dtype=np.int64))
+    time_cells = float_column(np.arange(n_frames, dtype=np.int64) / trajectories.frame_rate)
     with Path(path).open("wb") as handle:
         handle.write((",".join(columns) + "\n").encode("utf-8"))
         for begin in range(0, n_frames * n_participants, _ROWS_PER_CHUNK):
             rows = slice(begin, min(begin + _ROWS_PER_CHUNK, n_frames * n_participants))
             cells = [
                 text_column(who[rows], trajectories.participants),
-                int_column(frames[rows]),
-                float_column(frames[rows] / trajectories.frame_rate),
+                take_rows(frame_cells, frames[rows]),
+                take_rows(time_cells, frames[rows]),
                 *(float_column(column[rows]) for column in floats),
                 text_column(source[rows], SOURCES),
                 int_column(n_markers[rows]),
