@@ -231,6 +231,9 @@ def run_reconstruction(
                     split, options=config.lane, groups=_marker_groups(labeling)
                 )
                 labeling = _relabel(labeling, split.with_samples(alignment.apply(split.samples)))
+    # The labeling holds the capture it was made on (re-levelled above with the robust
+    # floor): the first aligned copy of every sample is not needed any more.
+    del aligned
     if not labeling.participants:
         raise InvalidDataError(
             "No participant could be found in the capture.",

@@ -408,7 +408,10 @@ def _estimate_default(
                 (names.index("R"), names.index("N")) if {"R", "N"} <= set(names) else None
             ),
         )  # fmt: skip
-    centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
+    # positions - turned offsets, written over the turned offsets (one fewer
+    # (n, P, M, 3) array at once).
+    centres = rotate_z(alpha[..., None], skeleton.offsets[None])
+    np.subtract(positions, centres, out=centres)
     if options.outlier_tolerance > 0:
         check = _check_markers(positions, centres, alpha, skeleton, options, fr)
         centres, visible = check.centres, check.visible
@@ -418,24 +421,24 @@ def _estimate_default(
     horizontal, vertical = subset_weights(centres, visible)
     centre = combine_centres(centres, visible, horizontal, vertical)
     if options.outlier_tolerance > 0:
-        # Both are fresh arrays of the marker check (never the marker set's own).
-        cols = np.arange(n_part)
-        for _ in range(TRACK_PASSES):
-            far = check_track(
-                centres[:, cols], visible[:, cols], centre[:, cols],
-                half=max(1, round(options.track_window_s * fr / 2)),
-                tolerance=options.track_tolerance,
-            )  # fmt: skip
-            hit = far.any(axis=(0, 2))
-            if not hit.any():
-                break
-            cols, far = cols[hit], far[:, hit]
-            checks["far_from_track_samples"] += int(far.sum())
-            visible[:, cols] &= ~far
-            centres[:, cols] = np.where(far[..., None], np.nan, centres[:, cols])
-            centre[:, cols] = combine_centres(
-                centres[:, cols], visible[:, cols], horizontal, vertical
-            )
+        # Both are fresh arrays of the marker check (never the marker set's own). One
+        # participant at a time: the slices are views, so no copy of every centre.
+        for p in range(n_part):
+            col = slice(p, p + 1)
+            for _ in range(TRACK_PASSES):
+                far = check_track(
+                    centres[:, col], visible[:, col], centre[:, col],
+                    half=max(1, round(options.track_window_s * fr / 2)),
+                    tolerance=options.track_tolerance,
+                )  # fmt: skip
+                if not far.any():
+                    break
+                checks["far_from_track_samples"] += int(far.sum())
+                visible[:, col] &= ~far
+                centres[:, col][far] = np.nan
+                centre[:, col] = combine_centres(
+                    centres[:, col], visible[:, col], horizontal, vertical
+                )
         centres, n_lone = reread_lone_runs(
             positions, centres, visible, centre, alpha, skeleton.offsets, lane,
             half=round(LONE_WINDOW_S * fr), min_reference=max(1, round(LONE_REFERENCE_S * fr)),

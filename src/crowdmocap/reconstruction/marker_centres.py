@@ -157,12 +157,11 @@ def combine_centres(
     """
     n_mark = visible.shape[-1]
     code = (visible * (2 ** np.arange(n_mark))).sum(axis=-1)
-    filled = np.where(visible[..., None], centres, 0.0)
     out = np.empty((*visible.shape[:-1], 3))
     wh = horizontal[code]  # (n, P, M)
-    out[..., 0] = (wh * filled[..., 0]).sum(axis=-1)
-    out[..., 1] = (wh * filled[..., 1]).sum(axis=-1)
-    out[..., 2] = (vertical[code] * filled[..., 2]).sum(axis=-1)
+    # One axis at a time: no (n, P, M, 3) copy of the centres.
+    for axis, weights in ((0, wh), (1, wh), (2, vertical[code])):
+        out[..., axis] = (weights * np.where(visible, centres[..., axis], 0.0)).sum(axis=-1)
     out[code == 0] = np.nan
     return out
 

@@ -94,10 +94,18 @@ def _runs(
     multiple of ``block`` (participants laid end to end).
     """
     n, n_mark = visible.shape
-    moved = own[1:, :, :2] - own[:-1, :, :2]  # NaN across gaps
+    # The squared horizontal move, one axis at a time and in place (NaN across gaps):
+    # ``own`` holds every participant-frame, an ``(n, M, 2)`` difference is large.
+    moved = own[1:, :, 0] - own[:-1, :, 0]
+    moved *= moved
+    across = own[1:, :, 1] - own[:-1, :, 1]
+    across *= across
+    moved += across
+    del across
     with np.errstate(invalid="ignore"):
         broken = np.ones((n, n_mark), dtype=bool)
-        broken[1:] = (moved[..., 0] ** 2 + moved[..., 1] ** 2 > jump**2) | ~visible[:-1]
+        broken[1:] = (moved > jump**2) | ~visible[:-1]
+    del moved
     broken[::block] = True
     start = visible & broken
     end = np.ones((n, n_mark), dtype=bool)

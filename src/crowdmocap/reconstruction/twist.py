@@ -24,6 +24,8 @@ __all__ = ["measured_twist", "twist_corrected"]
 
 #: Misfit (m) over which a frame is fitted again with R and N exchanged.
 SWAP_TRIAL_RESIDUAL_M = 0.01
+#: Participant-markers fitted at once (see ``_procrustes``).
+FIT_BLOCK_SAMPLES = 1 << 18
 
 
 def measured_twist(
@@ -87,7 +89,27 @@ def measured_twist(
 def _procrustes(
     positions: FloatArray, alpha: FloatArray, offsets: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`measured_twist` with the markers' names as given."""
+    """:func:`measured_twist` with the markers' names as given, in blocks of frames.
+
+    Every frame is fitted on its own: blocks of about :data:`FIT_BLOCK_SAMPLES`
+    participant-markers keep the fit's dozen temporaries small on long trials.
+    """
+    n = positions.shape[0]
+    step = max(1, FIT_BLOCK_SAMPLES // max(1, int(np.prod(positions.shape[1:3]))))
+    if n <= step:
+        return _procrustes_block(positions, alpha, offsets)
+    blocks = [
+        _procrustes_block(positions[a : a + step], alpha[a : a + step], offsets)
+        for a in range(0, n, step)
+    ]
+    angle, leverage, residual = (np.concatenate(parts) for parts in zip(*blocks, strict=True))
+    return angle, leverage, residual
+
+
+def _procrustes_block(
+    positions: FloatArray, alpha: FloatArray, offsets: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`_procrustes` on one block of frames."""
     known = np.asarray(np.isfinite(offsets[..., :2]).all(axis=-1), dtype=bool)
     oriented = np.isfinite(alpha)
     seen = np.isfinite(positions[..., :2]).all(axis=-1) & oriented[..., None] & known[None]
