@@ -408,10 +408,7 @@ def _estimate_default(
                 (names.index("R"), names.index("N")) if {"R", "N"} <= set(names) else None
             ),
         )  # fmt: skip
-    # positions - turned offsets, written over the turned offsets (one fewer
-    # (n, P, M, 3) array at once).
-    centres = rotate_z(alpha[..., None], skeleton.offsets[None])
-    np.subtract(positions, centres, out=centres)
+    centres = _implied_centres(positions, alpha, skeleton.offsets)
     if options.outlier_tolerance > 0:
         check = _check_markers(positions, centres, alpha, skeleton, options, fr)
         centres, visible = check.centres, check.visible
@@ -521,6 +518,18 @@ def _estimate_default(
     return out, source, skeleton, cal, twisted
 
 
+def _implied_centres(positions: FloatArray, alpha: FloatArray, offsets: FloatArray) -> FloatArray:
+    """``(n, P, M, 3)`` centres the markers imply, ``Z_m - R_z(alpha) L_m``.
+
+    Stored participant-major, as the marker check lays them out (one participant
+    after the other along one time axis), so that it works on them in place instead
+    of copying them; written over the turned offsets.
+    """
+    centres = rotate_z(alpha.T[..., None], offsets[:, None])  # (P, n, M, 3)
+    np.subtract(positions.transpose(1, 0, 2, 3), centres, out=centres)
+    return centres.transpose(1, 0, 2, 3)
+
+
 def _check_markers(
     positions: FloatArray,
     centres: FloatArray,
@@ -535,7 +544,7 @@ def _check_markers(
     return check_runs(
         positions, centres, alpha, skeleton.offsets,
         tolerance=options.outlier_tolerance, min_overlap=min_overlap,
-        jump=MAX_JUMP + step, step=step,
+        jump=MAX_JUMP + step, step=step, overwrite=True,
     )  # fmt: skip
 
 

@@ -275,6 +275,7 @@ def check_runs(
     min_overlap: int,
     jump: float,
     step: float,
+    overwrite: bool = False,
 ) -> MarkerCheck:
     """Repair or drop the runs of one participant that disagree with its other runs.
 
@@ -305,6 +306,9 @@ def check_runs(
     step
         Largest motion (m) of the centre per frame, for runs that continue one
         another after a pause.
+    overwrite
+        ``own`` may be changed in place, the centres returned then share its memory
+        (no copy when it is laid out participant-major, ``(P, n, M, 3)`` in memory).
 
     Returns
     -------
@@ -323,7 +327,7 @@ def check_runs(
     # Participants laid end to end along one time axis: one pass for everybody.
     given = own
     own = own.transpose(1, 0, 2, 3).reshape(n_part * n, n_mark, 3)
-    if np.may_share_memory(own, given):
+    if np.may_share_memory(own, given) and not overwrite:
         own = own.copy()
     alpha = alpha.T.reshape(-1)
     visible = ~np.isnan(own[..., 0])
