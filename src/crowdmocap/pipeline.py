@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from crowdmocap._memory import release_free_memory
 from crowdmocap.config import Config
 from crowdmocap.data import (
     SOURCE_ABSENT,
@@ -96,6 +97,8 @@ class _Stages:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             yield
+        # The stage's temporaries are gone: their pages need not add to the next one's.
+        release_free_memory()
         self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - start
         for item in caught:
             text = str(item.message)
@@ -429,6 +432,7 @@ def reconstruct(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         capture = read_capture(input_path, units=config.units)
+    release_free_memory()  # the reader's frame-by-frame arrays
     read_time = time.perf_counter() - start
     result = run_reconstruction(capture, config=config, overrides=overrides, on_stage=on_stage)
     result.warnings[:0] = [str(w.message) for w in caught]
