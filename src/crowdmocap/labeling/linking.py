@@ -37,6 +37,7 @@ __all__ = [
     "Linking",
     "continuity_links",
     "estimate_participant_count",
+    "gate_weight",
     "link_across_common_gaps",
     "link_groups",
     "occupied_gaps",
@@ -285,6 +286,24 @@ def occupied_gaps(
     return out
 
 
+def gate_weight(gap_s: FloatArray, options: LabelingOptions) -> FloatArray:
+    """Weight of a link's mismatch: the zero-gap gate over the gate of its gap.
+
+    ``link_gate_m / (link_gate_m + link_gate_growth_m_per_s * gap)``, 1 for gaps of 0
+    or less (overlapping groups). The gate grows with the gap because a hidden walker
+    drifts from any prediction; measured in gates, a mismatch over a long gap is not
+    worth more than the same share of the gate over a short one. In metres alone, two
+    neighbours hidden together traded a link of 1 cm over an overlap for two of 3.2 s
+    and 0.9 s, and exchanged identities (a 20-person real-oval replay, 20_2 from 0 s,
+    seed 17: the two links 0.010 + 0.415 m against 0.085 + 0.218 m).
+    """
+    zero = options.link_gate_m
+    return np.asarray(
+        zero / (zero + options.link_gate_growth_m_per_s * np.maximum(gap_s, 0.0)),
+        dtype=np.float64,
+    )
+
+
 def _candidate_pairs(
     tracks: GroupTracks, keep: IntArray, frame_rate: float, options: LabelingOptions
 ) -> tuple[IntArray, IntArray]:
@@ -488,6 +507,13 @@ def score_candidates(
     a, b, cost, gap_s, end_a, start_b, s_end, s_start = (
         x[ok] for x in (a, b, cost, gap_s, end_a, start_b, s_end, s_start)
     )
+    # Links taken from the continuity only (no gate) keep their resume distance.
+    gated = np.isfinite(gate[ok])
+    weight = gate_weight(gap_s, options)
+    if options.link_cost_in_gates:
+        cost = np.where(gated, cost * weight, cost)
+    if options.link_gap_cost_m > 0:
+        cost = cost + np.where(gated, options.link_gap_cost_m * -np.log(weight), 0.0)
     if head_z is not None and a.size and options.link_height_weight_m_per_m > 0:
         cost = cost + height_penalty(
             head_z, a, b,

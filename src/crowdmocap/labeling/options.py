@@ -79,6 +79,19 @@ class LabelingOptions:
         (0.3 m before; the matching still takes the cheapest links).
     link_gate_growth_m_per_s
         Growth of the link gate with the gap, in metres per second.
+    link_cost_in_gates
+        Weigh each link's mismatch by the zero-gap gate over the link's own gate
+        (:func:`~crowdmocap.labeling.linking.gate_weight`): a walker drifts while
+        hidden, so the same mismatch says less over a long gap than over a short one,
+        and the cost stays in metres at zero gap (beside the no-link cost and the
+        penalties). False: the mismatch in metres whatever the gap (before).
+    link_gap_cost_m
+        Each link also costs this times ``log(gate / zero-gap gate)`` (0 at zero gap,
+        1.0 at 6 s): a hidden walker is less surely the one that reappears the longer
+        it was hidden. Two links that exchange their ends keep their total gap, and
+        the logarithm favours one sure short link and one long over two of middle
+        length; a long link no longer takes a piece that a short one continues for
+        nearly the same weighed mismatch. 0 turns it off.
     link_no_link_cost_m
         Cost of leaving a group end (or start) unlinked in the global assignment (a
         track riding on another costs 0.3 of it: see
@@ -293,6 +306,8 @@ class LabelingOptions:
     link_overlap_s: float = 1.0
     link_gate_m: float = 0.4
     link_gate_growth_m_per_s: float = 0.12
+    link_cost_in_gates: bool = True
+    link_gap_cost_m: float = 0.02
     link_no_link_cost_m: float = 0.7
     link_order_penalty_m: float = 0.5
     link_order_carry_s: float = 2.0
@@ -444,6 +459,16 @@ class LabelingOptions:
             )
         if not self.order_reach_s >= 0:
             raise ConfigError(f"Expected order_reach_s >= 0, but got {self.order_reach_s!r}.")
+        if not self.link_gate_growth_m_per_s >= 0:
+            raise ConfigError(
+                f"Expected link_gate_growth_m_per_s >= 0 (0: one gate whatever the gap), "
+                f"but got {self.link_gate_growth_m_per_s!r}."
+            )
+        if not self.link_gap_cost_m >= 0:
+            raise ConfigError(
+                f"Expected link_gap_cost_m >= 0 (0 turns the gap's cost off), "
+                f"but got {self.link_gap_cost_m!r}."
+            )
         for name in ("link_height_weight_m_per_m", "link_height_tolerance_m"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(

@@ -86,7 +86,10 @@ def test_link_needing_a_run_from_where_the_walker_was_last_seen_is_out_of_the_ga
     0.5 m off: outside the gate (0.42 m), so no candidate."""
     tracks = _tracks([(0, 100, 1.0, 0.005), (110, 140, 1.5, 0.0), (160, 260, 2.1, 0.005)])
     keep = np.array([0, 2])
-    options = LabelingOptions(link_predictor="linear", link_order_penalty_m=0.0)
+    options = LabelingOptions(
+        link_predictor="linear", link_order_penalty_m=0.0,
+        link_cost_in_gates=False, link_gap_cost_m=0.0,  # the mismatch in metres
+    )  # fmt: skip
     plain = score_candidates(tracks, keep, None, RATE, options)  # type: ignore[arg-type]
     assert plain.before.tolist() == [0]
     assert plain.after.tolist() == [2]

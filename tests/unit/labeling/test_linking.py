@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -163,7 +165,7 @@ def test_a_walker_hidden_twelve_and_a_half_seconds_is_still_a_link_candidate():
     keep = np.array([0, 1, 2])
     found = score_candidates(tracks, keep, flow, rate, LabelingOptions())
     assert list(zip(found.before.tolist(), found.after.tolist(), strict=True)) == [(0, 1)]
-    assert found.cost[0] < 0.01
+    assert found.cost[0] < 0.01 + 0.02 * np.log(1 + 0.12 * 12.5 / 0.4)  # + the gap's cost
     short = score_candidates(tracks, keep, flow, rate, LabelingOptions(link_search_gap_s=12.0))
     assert short.before.size == 0
 
@@ -388,3 +390,80 @@ def test_a_link_hiding_the_walker_where_another_track_is_seen_is_occupied():
     assert cost[(0, 2)] >= 0.5
     assert cost[(0, 1)] < 0.05
     assert cost[(1, 2)] < 0.05
+
+
+def test_a_mismatch_is_weighed_by_the_gate_of_its_gap():
+    """The weight is the zero-gap gate over the gap's gate, 0.4 / (0.4 + 0.12 gap): 1
+    over an overlap or no gap, 0.5 over 3.33 s; ``score_candidates`` multiplies each
+    gapped link's mismatch by it (here a walker standing hidden 2 s and seen again 5 cm
+    ahead of where it stood), and leaves it in metres with ``link_cost_in_gates`` off;
+    the gap's cost is added apart."""
+    from crowdmocap.labeling.linking import gate_weight, score_candidates
+
+    options = LabelingOptions()
+    weight = gate_weight(np.array([-0.5, 0.0, 10.0 / 3.0, 5.0]), options)
+    assert weight == pytest.approx([1.0, 1.0, 0.5, 0.4 / 1.0])
+    tracks, flow, rate = _standing_then_hidden(2.0)
+    s = tracks.s.copy()
+    s[tracks.block(1)] += 0.05
+    moved = dataclasses.replace(tracks, s=s)
+    keep = np.array([0, 1, 2])
+    no_gap_cost = LabelingOptions(link_gap_cost_m=0.0)
+    on = score_candidates(moved, keep, flow, rate, no_gap_cost)
+    off = score_candidates(
+        moved, keep, flow, rate, LabelingOptions(link_cost_in_gates=False, link_gap_cost_m=0.0)
+    )
+    assert on.before.tolist() == off.before.tolist() == [0]
+    assert off.cost[0] == pytest.approx(0.05, abs=1e-9)
+    w = gate_weight(off.gap_s, options)[0]
+    assert on.cost[0] == pytest.approx(0.05 * w, abs=1e-12)
+    # The gap's cost (the default) comes on top: 0.02 m times log(1 / weight).
+    full = score_candidates(moved, keep, flow, rate, options)
+    assert full.cost[0] == pytest.approx(0.05 * w - 0.02 * np.log(w), abs=1e-12)
+
+
+def test_two_hidden_neighbours_keep_their_short_links_in_gates():
+    """The two walkers of a 20-person real-oval replay (20_2 from 0 s, seed 17), hidden
+    together for 3-4 s: walker A's track ends (end 0) and resumes 4.10 s later (start 3);
+    walker B's piece (end 1) overlaps its next track (start 2) by a frame. Right: 1 -> 2
+    (0.010 m) and 0 -> 3 (0.415 m); crossed: 0 -> 2 (0.085 m over 3.21 s) and 1 -> 3
+    (0.218 m over 0.88 s). In metres the crossed pair costs less (0.303 against 0.425 m)
+    and the two exchanged identities; weighed by their gates the right pair wins."""
+    from crowdmocap.labeling.linking import gate_weight
+
+    before = np.array([1, 0, 0, 1])
+    after = np.array([2, 3, 2, 3])
+    metres = np.array([0.010, 0.415, 0.085, 0.218])
+    gap_s = np.array([-0.01, 4.10, 3.21, 0.88])
+    right = [True, True, False, False]
+    assert _match(4, before, after, metres, 0.7).tolist() != right
+    weight = gate_weight(gap_s, LabelingOptions())
+    weighed = metres * weight
+    assert _match(4, before, after, weighed, 0.7).tolist() == right
+    with_gap = weighed - LabelingOptions().link_gap_cost_m * np.log(weight)
+    assert _match(4, before, after, with_gap, 0.7).tolist() == right
+
+
+def test_a_short_link_beats_a_long_one_of_nearly_the_same_weighed_mismatch():
+    """A 24-person real-oval replay (24_1 from 40 s, seed 12) near its end: walker A's
+    track ends 0.37 s before a track starts (0.023 m off), its neighbour B's 5.46 s
+    before (0.050 m off; B stays hidden to the end). Weighed by their gates the long
+    link costs 0.019 against 0.021 m and took A's track; the gap's cost,
+    ``link_gap_cost_m`` (0.02 m) times log(gate / zero-gap gate), gives it back to A.
+    With both links of the scene before (an exchange) the gap's cost changes nothing:
+    the two pairings have the same total gap, and the logarithm still favours the
+    right one."""
+    from crowdmocap.labeling.linking import gate_weight
+
+    options = LabelingOptions()
+    assert options.link_gap_cost_m == 0.02
+    gap_s = np.array([0.37, 5.46])
+    weight = gate_weight(gap_s, options)
+    weighed = np.array([0.023, 0.050]) * weight
+    assert weighed[1] < weighed[0]
+    before, after = np.array([0, 1]), np.array([2, 2])
+    assert _match(3, before, after, weighed, 0.7).tolist() == [False, True]
+    with_gap = weighed - options.link_gap_cost_m * np.log(weight)
+    assert _match(3, before, after, with_gap, 0.7).tolist() == [True, False]
+    with pytest.raises(ConfigError, match="link_gap_cost_m"):
+        LabelingOptions(link_gap_cost_m=-0.01)
