@@ -409,6 +409,9 @@ def score_candidates(
     track pairs (those in the gates are returned). ``head_z``: head height of every
     group (:func:`~crowdmocap.labeling.stature.group_head_heights`); a link between two
     heads of different heights costs extra (``link_height_weight_m_per_m``).
+    A gated link's mismatch is weighed by :func:`gate_weight` (``link_cost_in_gates``)
+    and its gap costs ``link_gap_cost_m`` times ``-log`` of that weight; the gates
+    themselves are applied to the mismatch in metres.
     """
     a, b = _candidate_pairs(tracks, keep, frame_rate, options) if pairs is None else pairs
     period = tracks.period

@@ -68,7 +68,7 @@ class LabelingOptions:
         group's own velocity, gaps up to ``link_max_gap_s``).
     link_search_gap_s
         Longest gap considered by the global assignment with the ``"either"`` and
-        ``"flow"`` predictors, in seconds (a walker in a dense jam may be hidden for 12 s).
+        ``"flow"`` predictors, in seconds (a walker in a dense jam may be hidden for 12 s or more).
     link_overlap_s
         Longest time two groups of one participant may overlap and still be linked.
     link_gate_m
