@@ -230,6 +230,11 @@ class LabelingOptions:
         :func:`crowdmocap.labeling.parallel_groups.head_offset`): two walkers abreast.
         On the real labeled trials of Plug-in Gait and others, a head's centre stands
         0.02-0.13 m from the middle of its shoulders.
+    parallel_min_pairs
+        Nor are they joined unless this many pairs of their fragments, one from each,
+        were seen close together: two parts of a turned body show three markers or more
+        between them, two lone markers side by side (a neighbour's shoulder, or a ghost
+        beside a shoulder) one pair. 1 joins on one pair.
     assign_still_m, assign_still_ratio
         A fragment that the grouping joined with other markers of a participant's chain
         stays that participant's whatever the drift limits above say (a body turned from
@@ -357,6 +362,7 @@ class LabelingOptions:
     parallel_max_height_difference_m: float = 0.03
     parallel_max_crowded_share: float = 0.02
     parallel_max_head_offset_m: float = 0.15
+    parallel_min_pairs: int = 2
     assign_still_ratio: float = 0.5
     assign_rigid_range_m: float = 0.03
     assign_rigid_min_travel_m: float = 0.04
@@ -475,6 +481,10 @@ class LabelingOptions:
                     f"Expected {name} >= 0 (weight 0 turns the height cost off), "
                     f"but got {getattr(self, name)!r}."
                 )
+        if self.parallel_min_pairs < 1:
+            raise ConfigError(
+                f"Expected parallel_min_pairs >= 1, but got {self.parallel_min_pairs!r}."
+            )
         if self.order_min_samples < 2:
             raise ConfigError(
                 f"Expected order_min_samples >= 2 (a fragment must travel), "

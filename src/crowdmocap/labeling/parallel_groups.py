@@ -207,7 +207,11 @@ def join_parallel_groups(
     ga, gb = group[pairs.first], group[pairs.second]
     split = (ga >= 0) & (gb >= 0) & (ga != gb)
     ga, gb = ga[split], gb[split]
-    keys = np.unique(np.minimum(ga, gb) * n_groups + np.maximum(ga, gb))
+    keys, n_pairs = np.unique(
+        np.minimum(ga, gb) * n_groups + np.maximum(ga, gb), return_counts=True
+    )
+    # Two lone markers side by side are one pair: no sign of one body.
+    keys = keys[n_pairs >= options.parallel_min_pairs]
     min_frames = max(1, round(options.parallel_min_overlap_s * frame_rate))
     low = _lowest_marker(table, group, tracks)
     candidates: list[tuple[float, int, int]] = []

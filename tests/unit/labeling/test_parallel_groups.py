@@ -169,18 +169,43 @@ def test_a_shoulder_between_two_walkers_does_not_chain_them_into_one():
     between them, 0.18 m ahead of the first, a third walker's shoulder. The middle one
     fits one turned body with either outer one (each pair alone is joined); the outer
     two, 0.4 m apart along the lane, do not. Complete linkage: the middle one joins the
-    nearer (the first), and the second stays apart, not chained in through it."""
+    nearer (the first), and the second stays apart, not chained in through it. (Each
+    join rests on one pair of lone markers, which ``parallel_min_pairs`` refuses by
+    default: allowed here to test the linkage.)"""
     n = 120
     s = 1.0 + 0.2 * np.arange(n) / RATE
     dense = np.full((n, 3, 3), np.nan)
     for k, (ds, d) in enumerate(((0.0, 0.0), (0.18, 0.05), (0.4, 0.0))):
         dense[:, k, :2] = LANE.from_lane(s + ds, np.full(n, d))
         dense[:, k, 2] = 1.42
+    one_pair = LabelingOptions(parallel_min_pairs=1)
     for pair in ((0, 1), (1, 2)):
-        before, after, _ = _join(dense[:, pair])
+        before, after, _ = _join(dense[:, pair], one_pair)
         assert before[0] != before[1], pair
         assert after[0] == after[1], pair
-    before, after, n_groups = _join(dense)
+    before, after, n_groups = _join(dense, one_pair)
     assert len(set(before.tolist())) == 3
     assert after[0] == after[1] != after[2]
     assert n_groups == 2
+
+
+def test_two_lone_markers_side_by_side_are_not_joined():
+    """Two lone shoulder-level markers 0.18 m apart along the lane (a walker's shoulder
+    and a neighbour's, or a ghost): one pair of fragments, no sign of one body. On
+    lane-facing replays of the real oval 14 of 15 joins were two walkers or a walker and
+    a ghost, 11 of them on one pair; on walk-facing ones 66 of 67 right joins rested on
+    two pairs or more. Not joined by default, joined with ``parallel_min_pairs`` 1; the
+    turned body of the first test (three pairs) is joined either way."""
+    n = 120
+    s = 1.0 + 0.2 * np.arange(n) / RATE
+    dense = np.full((n, 2, 3), np.nan)
+    for k, (ds, d) in enumerate(((0.0, 0.0), (0.18, 0.05))):
+        dense[:, k, :2] = LANE.from_lane(s + ds, np.full(n, d))
+        dense[:, k, 2] = 1.42
+    before, after, _ = _join(dense)
+    assert before[0] != before[1]
+    assert after[0] != after[1]
+    _, after, _ = _join(dense, LabelingOptions(parallel_min_pairs=1))
+    assert after[0] == after[1]
+    _, after, n_groups = _join(_body(s, 60.0))
+    assert n_groups == 1
