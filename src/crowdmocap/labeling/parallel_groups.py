@@ -28,6 +28,11 @@ here it stands beside one of them. Where the two groups together show a head (a 
 :data:`MIN_HEAD_FRAMES` frames or more, the head's median horizontal distance from the
 midpoint of those two must be ``parallel_max_head_offset_m`` at most.
 
+Only two groups with ``parallel_min_pairs`` pairs of fragments or more, one from each,
+seen close together start a join: two parts of a turned body show three markers or
+more between them, two lone markers side by side one pair (on lane-facing oval replays
+11 of 14 wrong joins, on walk-facing ones 1 of 67 right joins).
+
 Joins are made in order of increasing median distance with complete linkage: two
 joined sets of groups may hold no pair of groups that is seen together for
 ``parallel_min_overlap_s`` or more without fitting one body itself. A short shoulder of
@@ -210,30 +215,32 @@ def join_parallel_groups(
     keys, n_pairs = np.unique(
         np.minimum(ga, gb) * n_groups + np.maximum(ga, gb), return_counts=True
     )
-    # Two lone markers side by side are one pair: no sign of one body.
-    keys = keys[n_pairs >= options.parallel_min_pairs]
     min_frames = max(1, round(options.parallel_min_overlap_s * frame_rate))
     low = _lowest_marker(table, group, tracks)
-    candidates: list[tuple[float, int, int]] = []
-    for key in keys.tolist():
+    candidates: list[tuple[float, int, int, bool]] = []
+    for key, count in zip(keys.tolist(), n_pairs.tolist(), strict=True):
         a, b = divmod(int(key), n_groups)
         cost = _pair_fits(tracks, low, a, b, options, min_frames)
         if np.isfinite(cost):
-            candidates.append((cost, a, b))
+            candidates.append((cost, a, b, count >= options.parallel_min_pairs))
     if not candidates:
         return group, n_groups, []
     # A head beside one shoulder, not above their middle: two walkers abreast.
-    involved = np.unique([g for _, a, b in candidates for g in (a, b)])
+    involved = np.unique([g for _, a, b, _ in candidates for g in (a, b)])
     rows_of = _group_rows(table, group, involved)
     candidates = [
-        (cost, a, b)
-        for cost, a, b in candidates
+        (cost, a, b, enough)
+        for cost, a, b, enough in candidates
         if not head_offset(table, rows_of[a], rows_of[b], HEAD_ABOVE_M)
         > options.parallel_max_head_offset_m
     ]
-    if not candidates:
+    # Pairs of groups that fit one body, for the complete linkage below; only those
+    # with ``parallel_min_pairs`` fragment pairs start a join (two lone markers side
+    # by side are one pair: no sign of one body).
+    fits = {(a, b) for _, a, b, _ in candidates}
+    joinable = sorted((cost, a, b) for cost, a, b, enough in candidates if enough)
+    if not joinable:
         return group, n_groups, []
-    candidates.sort()
     parent = np.arange(n_groups)
     members: dict[int, list[int]] = {g: [g] for g in range(n_groups)}
 
@@ -267,7 +274,6 @@ def join_parallel_groups(
     apart = [
         (int(group[x]), int(group[y])) for x, y in forbidden if group[x] >= 0 and group[y] >= 0
     ]
-    fits = {(a, b) for _, a, b in candidates}
 
     def unfit(ma: list[int], mb: list[int]) -> bool:
         """True when a group of one set and one of the other are seen together apart.
@@ -285,7 +291,7 @@ def join_parallel_groups(
         return False
 
     joins: list[tuple[int, int, float]] = []
-    for cost, a, b in candidates:
+    for cost, a, b in joinable:
         ra, rb = root(a), root(b)
         if ra == rb or any({root(x), root(y)} == {ra, rb} for x, y in apart):
             continue
