@@ -161,7 +161,8 @@ class LabelingOptions:
         misfit limit is ``name_max_misfit_m`` times this factor.
     review_margin_m
         A link or an assignment whose runner-up costs less than this more is reported
-        as a decision worth a review.
+        as a decision worth a review (a link's cost is its weighed mismatch, see
+        ``link_cost_in_gates``, with its penalties).
     name_max_misfit_m
         A fragment farther than this (root mean square) from every marker role of its
         participant's body is a ghost.
