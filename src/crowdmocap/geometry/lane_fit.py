@@ -112,13 +112,9 @@ def _stadium_distance(params: FloatArray, xy: FloatArray) -> FloatArray:
     return _local(params, xy)[3] - params[4]
 
 
-def _stadium_jacobian(params: FloatArray, xy: FloatArray) -> FloatArray:
-    """``(n, 5)`` Jacobian of :func:`_stadium_distance` in the parameters."""
-    return _jacobian_at(params, _local(params, xy))
-
-
 def _jacobian_at(params: FloatArray, local: tuple[FloatArray, ...]) -> FloatArray:
-    """:func:`_stadium_jacobian` from the points' :func:`_local` coordinates."""
+    """``(n, 5)`` Jacobian of :func:`_stadium_distance` in the parameters, from the
+    points' :func:`_local` coordinates."""
     angle = params[2]
     c, s = np.cos(angle), np.sin(angle)
     u, v, arc_x, rho = local
