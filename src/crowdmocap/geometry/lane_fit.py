@@ -113,8 +113,7 @@ def _stadium_distance(params: FloatArray, xy: FloatArray) -> FloatArray:
 
 
 def _jacobian_at(params: FloatArray, local: tuple[FloatArray, ...]) -> FloatArray:
-    """``(n, 5)`` Jacobian of :func:`_stadium_distance` in the parameters, from the
-    points' :func:`_local` coordinates."""
+    """``(n, 5)`` Jacobian of :func:`_stadium_distance` from :func:`_local` coordinates."""
     angle = params[2]
     c, s = np.cos(angle), np.sin(angle)
     u, v, arc_x, rho = local
