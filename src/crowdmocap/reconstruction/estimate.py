@@ -69,6 +69,7 @@ from crowdmocap.reconstruction.orientation import (
     rotate_z,
     rough_centre,
     shoulder_corrected,
+    walk_turned,
     walking_sign,
 )
 from crowdmocap.reconstruction.outliers import MarkerCheck, check_runs, check_track
@@ -186,6 +187,10 @@ class EstimationReport:
     twisted_frames
         Default method: participant-frames whose orientation follows a torso twist
         the markers show (:mod:`.twist`).
+    walk_turn_share
+        Default method: share of the walking direction's turn from the lane that the
+        torsos follow, measured from the shoulders (0: they face along the lane;
+        :func:`~crowdmocap.reconstruction.orientation.walk_turned`).
     """
 
     method: str
@@ -195,6 +200,7 @@ class EstimationReport:
     calibration: Calibration | None = None
     marker_check: dict[str, int] | None = None
     twisted_frames: int = 0
+    walk_turn_share: float = 0.0
 
     @property
     def used_mean_skeleton(self) -> tuple[str, ...]:
@@ -212,6 +218,7 @@ class EstimationReport:
             "calibration": None if self.calibration is None else self.calibration.to_dict(),
             "marker_check": None if self.marker_check is None else dict(self.marker_check),
             "twisted_frames": self.twisted_frames,
+            "walk_turn_share": self.walk_turn_share,
         }
 
 
@@ -267,6 +274,15 @@ def estimate_trajectories_with_report(
     rough = rough_centre(positions)
     sign = walking_sign(lane, rough)
     alpha = estimate_orientation(lane, rough, sign=sign, mode="lane")
+    walk_share = 0.0
+    if method == "default" and options.orientation == "lane" and options.walk_turn_share != 0:
+        alpha, walk_share = walk_turned(
+            alpha,
+            _velocity_alpha(marker_set, lane, options, alpha, sign),
+            positions,
+            marker_set.markers,
+            share=options.walk_turn_share,
+        )
     # On an oval the fitted straights and the walked path can disagree near the ends
     # of the straights (raw20-oval-real); a circle's fit is well determined and the
     # correction would only add the noise of the shoulders.
@@ -317,6 +333,7 @@ def estimate_trajectories_with_report(
         cal,
         checks or None,
         twisted,
+        walk_share,
     )
     return trajectories, report
 

@@ -68,6 +68,13 @@ class EstimationOptions:
     stop_speed
         Below this speed (m/s) a participant is taken as standing (velocity
         orientation falls back to the lane direction).
+    walk_turn_share
+        Default method with ``"lane"`` orientation: the share of each walker's turn
+        from the lane (their drift across it, from the velocity of their centre) that
+        their torso follows. None measures it from the shoulders over the whole trial
+        (:func:`~crowdmocap.reconstruction.orientation.walk_turned`; below 0.2 it
+        is taken as 0, torsos facing along the lane); 0 turns it off; 1 has every
+        torso face where its owner walks.
     shoulder_window_s
         Default method with ``"lane"`` orientation on an oval lane: the lane direction
         is turned by the heading measured from the shoulders (``L``, ``R``), averaged
@@ -136,6 +143,7 @@ class EstimationOptions:
     max_speed: float = 2.5
     max_acceleration: float = 0.5
     stop_speed: float = 0.1
+    walk_turn_share: float | None = None
     shoulder_window_s: float = 2.0
     place_window_m: float = 1.75
     twist_threshold_deg: float = 12.0
@@ -189,6 +197,11 @@ class EstimationOptions:
             )
         if not self.smooth_s >= 0:
             raise ConfigError(f"Expected smooth_s >= 0, but got {self.smooth_s!r}.")
+        if self.walk_turn_share is not None and not 0 <= self.walk_turn_share <= 1:
+            raise ConfigError(
+                f"Expected walk_turn_share None or in 0..1, but got {self.walk_turn_share!r}.",
+                hint="leave it unset to measure it from the shoulders, 0 to turn it off",
+            )
         if not self.shoulder_window_s >= 0:
             raise ConfigError(
                 f"Expected shoulder_window_s >= 0, but got {self.shoulder_window_s!r}.",

@@ -29,6 +29,7 @@ __all__ = [
     "rotate_z",
     "rough_centre",
     "shoulder_corrected",
+    "walk_turned",
     "walking_sign",
 ]
 
@@ -318,3 +319,75 @@ def place_corrected(
     frac = x - lo
     local = (1.0 - frac) * turn[lo % n_bins] + frac * turn[(lo + 1) % n_bins]
     return np.asarray(alpha + np.where(np.isfinite(s), local, 0.0))
+
+
+def walk_turned(
+    alpha: FloatArray,
+    alpha_walk: FloatArray,
+    positions: FloatArray,
+    markers: tuple[str, ...],
+    *,
+    share: float | None = None,
+    min_share: float = 0.2,
+    max_drift: float = np.radians(60.0),
+) -> tuple[FloatArray, float]:
+    """Turn the lane orientation by the share of the walking direction's turn the torsos follow.
+
+    A walker drifting across the lane walks in a direction ``alpha_walk`` turned from
+    the lane's ``alpha`` by ``drift``. Where both shoulders (``L``, ``R``) are seen,
+    the heading they show (the perpendicular of ``L - R``) is turned from ``alpha``
+    by ``turn``. The least-squares slope of ``turn`` on ``drift`` over every
+    participant-frame (each participant's median turn removed: their own heading
+    offset, which the skeleton holds) is the share the torsos follow: near 0 for
+    torsos that face along the lane whatever the drift, near 1 for torsos that face
+    where their owner walks. ``alpha`` is then turned by ``share * drift`` in every
+    frame, above all where a single marker is seen and nothing else measures the
+    heading.
+
+    Parameters
+    ----------
+    alpha
+        ``(n_frames, n_participants)`` lane orientation in radians.
+    alpha_walk
+        ``(n_frames, n_participants)`` walking direction in radians (NaN unknown).
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    markers
+        Marker names; without both ``"L"`` and ``"R"`` nothing measures the share.
+    share
+        The share to use; None measures it from the shoulders.
+    min_share
+        A measured share below this is the noise of the shoulders and of the walking
+        direction, not a turn the torsos follow: ``alpha`` is returned unchanged.
+    max_drift
+        Drifts larger than this (radians) are not where a torso faces (a step back,
+        the implied centre of a lone marker turning with its torso) and turn nothing.
+
+    Returns
+    -------
+    alpha
+        ``(n_frames, n_participants)`` radians.
+    share
+        The share applied (0 when none).
+    """
+    drift = np.angle(np.exp(1j * (alpha_walk - alpha)))
+    drift = np.where(np.abs(drift) <= max_drift, drift, 0.0)  # NaN compares False
+    if share is None:
+        share = 0.0
+        if "L" in markers and "R" in markers:
+            across = (
+                positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
+            )
+            measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 deg
+            turn = np.angle(np.exp(1j * (measured - alpha)))
+            seen = np.isfinite(turn) & (drift != 0.0)
+            have = seen.any(axis=0)
+            if have.any():
+                own = np.zeros(alpha.shape[1])
+                own[have] = np.nanmedian(np.where(seen, turn, np.nan)[:, have], axis=0)
+                turn = np.angle(np.exp(1j * (turn - own)))
+                x, y = drift[seen], turn[seen]
+                share = float(np.clip(np.dot(x, y) / np.dot(x, x), 0.0, 1.0))
+        if share < min_share:
+            return alpha, 0.0
+    return np.asarray(alpha + share * drift), float(share)

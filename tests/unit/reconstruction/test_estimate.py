@@ -176,3 +176,40 @@ def test_self_calibration_picks_the_better_bridge(rng, wave, expected):
     assert report.calibration.choose(3.0, end=True) == expected
     error = horizontal_error(trial.truth, traj.positions)
     assert error.max() < 0.3
+
+
+def _walk_facing_markers():
+    """A simulated oval trial whose torsos face where their owners walk (drifting
+    across the lane), with the true labels, in the lane frame; and its truth."""
+    from dataclasses import replace
+
+    from crowdmocap.simulation import SceneOptions, simulate_trial
+
+    options = SceneOptions(
+        lane="oval", n_participants=12, duration_s=20.0, body_heading="walk", labeled=True
+    )
+    trial = simulate_trial(options, seed=3)
+    markers = trial.labeling.marker_set()
+    markers = replace(markers, positions=trial.alignment.apply(markers.positions))
+    return markers, trial
+
+
+def test_torsos_turning_with_their_walk_are_followed():
+    """Torsos that turn with their drift across the lane: the shoulders show it, and the
+    orientation follows the walk, most of all where one marker alone is seen (its offset
+    from the centre turns with the torso)."""
+    markers, trial = _walk_facing_markers()
+    traj, report = estimate_trajectories_with_report(markers, trial.lane)
+    plain = estimate_trajectories(
+        markers, trial.lane, options=EstimationOptions(walk_turn_share=0.0)
+    )
+    assert report.walk_turn_share > 0.3
+    assert report.to_dict()["walk_turn_share"] == report.walk_turn_share
+    truth = trial.trajectories.positions
+    lone = markers.visible.sum(axis=2) == 1
+    assert lone.sum() > 1000
+    followed = horizontal_error(truth, traj.positions)[lone].mean()
+    along_lane = horizontal_error(truth, plain.positions)[lone].mean()
+    assert followed < 0.9 * along_lane  # 18.7 against 22.7 mm when written
+    everywhere = horizontal_error(truth, traj.positions).mean()
+    assert everywhere < horizontal_error(truth, plain.positions).mean()

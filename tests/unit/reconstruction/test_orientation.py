@@ -11,7 +11,11 @@ import pytest
 from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import OvalLane
 from crowdmocap.reconstruction import EstimationOptions
-from crowdmocap.reconstruction.orientation import estimate_orientation, place_corrected
+from crowdmocap.reconstruction.orientation import (
+    estimate_orientation,
+    place_corrected,
+    walk_turned,
+)
 
 MARKERS = ("H", "L", "R", "N")
 LANE = OvalLane(2.0, 2.0)
@@ -67,3 +71,73 @@ def test_too_few_shoulder_frames_or_no_shoulder_markers_leave_alpha(rng):
 def test_place_window_option_is_validated():
     with pytest.raises(ConfigError, match="place_window_m"):
         EstimationOptions(place_window_m=-0.5)
+
+
+def _drifting(rng, *, follow: float, n_people: int = 8, n_frames: int = 3000):
+    """Walkers at 1 m/s weaving across the lane (0.15 m at 0.2 Hz, ~11 degrees of
+    drift); their shoulders face the lane direction turned by ``follow`` times the
+    drift, plus their own heading offset and a gait yaw of 4 degrees."""
+    t = np.arange(n_frames) / 100.0
+    s = (rng.uniform(0, LANE.length, n_people)[None, :] + 1.0 * t[:, None]) % LANE.length
+    phase = rng.uniform(0, 2 * np.pi, n_people)[None, :]
+    d = 0.15 * np.sin(2 * np.pi * 0.2 * t[:, None] + phase)
+    xy = LANE.from_lane(s, d)
+    centre = np.concatenate((xy, np.full((*s.shape, 1), 1.0)), axis=-1)
+    alpha = estimate_orientation(LANE, centre, sign=np.ones(n_people))
+    walk = estimate_orientation(
+        LANE, centre, sign=np.ones(n_people), mode="velocity", frame_rate=100.0
+    )
+    drift = np.angle(np.exp(1j * (walk - alpha)))
+    own = np.radians(rng.normal(0.0, 3.0, n_people))
+    gait = np.radians(4.0) * np.sin(2 * np.pi * 0.9 * t[:, None] + phase)
+    heading = alpha + follow * drift + own[None, :] + gait
+    left = np.stack((-np.sin(heading), np.cos(heading)), axis=-1) * 0.2
+    positions = np.full((n_frames, n_people, 4, 3), np.nan)
+    seen = rng.random((n_frames, n_people)) < 0.5
+    positions[seen, 1, :2] = (xy + left)[seen]
+    positions[seen, 2, :2] = (xy - left)[seen]
+    positions[seen, 1:3, 2] = 1.4
+    return alpha, walk, positions, drift
+
+
+@pytest.mark.parametrize("follow", [0.6, 1.0])
+def test_torsos_that_turn_with_their_drift_are_measured_and_followed(rng, follow):
+    """The shoulders, seen half the time, show how much of the drift the torsos follow;
+    the orientation then turns with the drift in every frame, shoulders seen or not."""
+    alpha, walk, positions, drift = _drifting(rng, follow=follow)
+    assert np.degrees(drift.std()) > 5.0  # the scene drifts far more than the gait yaw
+    out, share = walk_turned(alpha, walk, positions, MARKERS)
+    assert share == pytest.approx(follow, abs=0.05)
+    assert np.abs(out - alpha - follow * drift).max() < np.radians(0.6)
+
+
+def test_torsos_facing_the_lane_keep_the_lane_direction(rng):
+    """Drift the shoulders do not follow (only the gait's yaw) leaves alpha as it is."""
+    alpha, walk, positions, _ = _drifting(rng, follow=0.0)
+    out, share = walk_turned(alpha, walk, positions, MARKERS)
+    assert share == 0.0
+    assert out is alpha
+    # Without shoulder markers nothing measures the share; a given share is applied.
+    out, share = walk_turned(alpha, walk, positions[:, :, :1], ("H",))
+    assert (share, out is alpha) == (0.0, True)
+    out, share = walk_turned(alpha, walk, positions, MARKERS, share=1.0)
+    assert share == 1.0
+    assert np.abs(np.angle(np.exp(1j * (out - walk)))).max() < 1e-9
+
+
+def test_drift_beyond_the_limit_turns_nothing(rng):
+    """A walking direction far off the lane (a step back, a lone marker's implied centre
+    turning with its torso) is not where the torso faces."""
+    alpha, walk, positions, _ = _drifting(rng, follow=1.0)
+    walk = walk.copy()
+    walk[100:200, 0] = alpha[100:200, 0] + np.pi  # walking backwards for a second
+    walk[300:320, 1] = np.nan  # unknown
+    out, share = walk_turned(alpha, walk, positions, MARKERS)
+    assert share == pytest.approx(1.0, abs=0.05)
+    assert np.array_equal(out[100:200, 0], alpha[100:200, 0])
+    assert np.array_equal(out[300:320, 1], alpha[300:320, 1])
+
+
+def test_walk_turn_share_option_is_validated():
+    with pytest.raises(ConfigError, match="walk_turn_share"):
+        EstimationOptions(walk_turn_share=1.5)
