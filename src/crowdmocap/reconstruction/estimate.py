@@ -69,6 +69,8 @@ from crowdmocap.reconstruction.orientation import (
     rotate_z,
     rough_centre,
     shoulder_corrected,
+    steady_walking_direction,
+    walk_turn_share,
     walk_turned,
     walking_sign,
 )
@@ -97,6 +99,12 @@ MIN_END_S = 0.3
 MAX_JUMP = 0.03
 #: Default method: passes of the track check (drop, combine again, check again).
 TRACK_PASSES = 2
+#: Default method: a share of the walk's turn that the torsos follow measured below
+#: this is the noise of the shoulders and of the walking direction
+#: (:func:`~crowdmocap.reconstruction.orientation.walk_turned`); the cheap first
+#: measure needs this many seconds of participant-frames, or the full one is taken.
+WALK_SHARE_MIN = 0.2
+WALK_SHARE_MIN_FRAMES_S = 10.0
 #: Lone runs (one marker seen) are compared with the across-lane level of the
 #: centre interpolated in time (:mod:`.lone_runs`), when this many seconds each side
 #: of the run hold enough frames with two markers or more (``LONE_REFERENCE_S``) ...
@@ -275,13 +283,19 @@ def estimate_trajectories_with_report(
     sign = walking_sign(lane, rough)
     alpha = estimate_orientation(lane, rough, sign=sign, mode="lane")
     walk_share = 0.0
-    if method == "default" and options.orientation == "lane" and options.walk_turn_share != 0:
+    if (
+        method == "default"
+        and options.orientation == "lane"
+        and options.walk_turn_share != 0
+        and (options.walk_turn_share is not None or _may_follow_walk(marker_set, rough, alpha))
+    ):
         alpha, walk_share = walk_turned(
             alpha,
             _velocity_alpha(marker_set, lane, options, alpha, sign),
             positions,
             marker_set.markers,
             share=options.walk_turn_share,
+            min_share=WALK_SHARE_MIN,
         )
     # On an oval the fitted straights and the walked path can disagree near the ends
     # of the straights (raw20-oval-real); a circle's fit is well determined and the
@@ -336,6 +350,20 @@ def estimate_trajectories_with_report(
         walk_share,
     )
     return trajectories, report
+
+
+def _may_follow_walk(marker_set: MarkerSet, rough: FloatArray, alpha: FloatArray) -> bool:
+    """Whether the torsos may turn with the walk: worth the skeleton-corrected velocity.
+
+    A cheap first measure of :func:`.walk_turn_share` on the frames whose markers seen
+    stay the same for half a second (:func:`.steady_walking_direction`); too few such
+    frames (markers flickering) leave the question to the full measure.
+    """
+    steady = steady_walking_direction(
+        marker_set.positions, rough, frame_rate=marker_set.frame_rate
+    )
+    share, n_frames = walk_turn_share(alpha, steady, marker_set.positions, marker_set.markers)
+    return share >= WALK_SHARE_MIN or n_frames < WALK_SHARE_MIN_FRAMES_S * marker_set.frame_rate
 
 
 def _velocity_alpha(

@@ -29,6 +29,8 @@ __all__ = [
     "rotate_z",
     "rough_centre",
     "shoulder_corrected",
+    "steady_walking_direction",
+    "walk_turn_share",
     "walk_turned",
     "walking_sign",
 ]
@@ -321,6 +323,118 @@ def place_corrected(
     return np.asarray(alpha + np.where(np.isfinite(s), local, 0.0))
 
 
+def steady_walking_direction(
+    positions: FloatArray,
+    centre: FloatArray,
+    *,
+    frame_rate: float,
+    half_s: float = 0.25,
+    stop_speed: float = 0.1,
+) -> FloatArray:
+    """Walking direction where the same markers are seen for ``half_s`` either side.
+
+    The mean of the markers seen moves with the body only while the same markers are
+    seen; over such frames the direction of its displacement across the window is
+    the walking direction, cheaply and without a skeleton.
+
+    Parameters
+    ----------
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    centre
+        ``(n_frames, n_participants, 3)`` mean of the markers seen (:func:`rough_centre`).
+    frame_rate
+        Frames per second.
+    half_s
+        Half-window in seconds.
+    stop_speed
+        Slower displacements (m/s) give no direction.
+
+    Returns
+    -------
+    ``(n_frames, n_participants)`` radians, NaN where the window is not steady.
+    """
+    n = positions.shape[0]
+    half = max(1, round(half_s * frame_rate))
+    out = np.full(positions.shape[:2], np.nan)
+    if n <= 2 * half:
+        return out
+    seen = np.isfinite(positions[..., 0])
+    code = (seen * (1 << np.arange(seen.shape[2]))).sum(axis=2)
+    run = np.cumsum(
+        np.concatenate((np.ones((1, code.shape[1]), bool), code[1:] != code[:-1])), axis=0
+    )
+    mid = slice(half, n - half)
+    steady = (run[2 * half :] == run[: n - 2 * half]) & (code[mid] > 0)
+    step = centre[2 * half :, :, :2] - centre[: n - 2 * half, :, :2]
+    fast = np.hypot(step[..., 0], step[..., 1]) * frame_rate / (2 * half) > stop_speed
+    angle = np.arctan2(step[..., 1], step[..., 0])
+    out[mid] = np.where(steady & fast, angle, np.nan)
+    return out
+
+
+def walk_turn_share(
+    alpha: FloatArray,
+    alpha_walk: FloatArray,
+    positions: FloatArray,
+    markers: tuple[str, ...],
+    *,
+    max_drift: float = np.radians(60.0),
+) -> tuple[float, int]:
+    """Share of the walking direction's turn from the lane that the torsos follow.
+
+    A walker drifting across the lane walks in a direction ``alpha_walk`` turned from
+    the lane's ``alpha`` by ``drift``. Where both shoulders (``L``, ``R``) are seen,
+    the heading they show (the perpendicular of ``L - R``) is turned from ``alpha``
+    by ``turn``. The least-squares slope of ``turn`` on ``drift`` over every
+    participant-frame (each participant's median turn removed: their own heading
+    offset, which the skeleton holds) is the share the torsos follow: near 0 for
+    torsos that face along the lane whatever the drift, near 1 for torsos that face
+    where their owner walks.
+
+    Parameters
+    ----------
+    alpha
+        ``(n_frames, n_participants)`` lane orientation in radians.
+    alpha_walk
+        ``(n_frames, n_participants)`` walking direction in radians (NaN unknown).
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    markers
+        Marker names; without both ``"L"`` and ``"R"`` the share is 0.
+    max_drift
+        Drifts larger than this (radians) are left out (see :func:`walk_turned`).
+
+    Returns
+    -------
+    share
+        Clipped to 0..1 (0 when nothing measures it).
+    n_frames
+        Participant-frames that measured it.
+    """
+    if "L" not in markers or "R" not in markers:
+        return 0.0, 0
+    drift = _drift(alpha, alpha_walk, max_drift)
+    across = positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
+    measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 degrees
+    turn = np.angle(np.exp(1j * (measured - alpha)))
+    seen = np.isfinite(turn) & (drift != 0.0)
+    have = seen.any(axis=0)
+    if not have.any():
+        return 0.0, 0
+    own = np.zeros(alpha.shape[1])
+    own[have] = np.nanmedian(np.where(seen, turn, np.nan)[:, have], axis=0)
+    turn = np.angle(np.exp(1j * (turn - own)))
+    x, y = drift[seen], turn[seen]
+    return float(np.clip(np.dot(x, y) / np.dot(x, x), 0.0, 1.0)), int(x.size)
+
+
+def _drift(alpha: FloatArray, alpha_walk: FloatArray, max_drift: float) -> FloatArray:
+    """Turn of the walking direction from ``alpha``; 0 where unknown or beyond ``max_drift``."""
+    drift = np.angle(np.exp(1j * (alpha_walk - alpha)))
+    return np.where(np.abs(drift) <= max_drift, drift, 0.0)  # NaN compares False
+
+
 def walk_turned(
     alpha: FloatArray,
     alpha_walk: FloatArray,
@@ -333,16 +447,9 @@ def walk_turned(
 ) -> tuple[FloatArray, float]:
     """Turn the lane orientation by the share of the walking direction's turn the torsos follow.
 
-    A walker drifting across the lane walks in a direction ``alpha_walk`` turned from
-    the lane's ``alpha`` by ``drift``. Where both shoulders (``L``, ``R``) are seen,
-    the heading they show (the perpendicular of ``L - R``) is turned from ``alpha``
-    by ``turn``. The least-squares slope of ``turn`` on ``drift`` over every
-    participant-frame (each participant's median turn removed: their own heading
-    offset, which the skeleton holds) is the share the torsos follow: near 0 for
-    torsos that face along the lane whatever the drift, near 1 for torsos that face
-    where their owner walks. ``alpha`` is then turned by ``share * drift`` in every
-    frame, above all where a single marker is seen and nothing else measures the
-    heading.
+    ``alpha`` is turned by ``share * drift`` in every frame (``drift``: the turn of
+    ``alpha_walk`` from ``alpha``, see :func:`walk_turn_share`), above all where a
+    single marker is seen and nothing else measures the heading.
 
     Parameters
     ----------
@@ -353,9 +460,9 @@ def walk_turned(
     positions
         ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
     markers
-        Marker names; without both ``"L"`` and ``"R"`` nothing measures the share.
+        Marker names.
     share
-        The share to use; None measures it from the shoulders.
+        The share to use; None measures it (:func:`walk_turn_share`).
     min_share
         A measured share below this is the noise of the shoulders and of the walking
         direction, not a turn the torsos follow: ``alpha`` is returned unchanged.
@@ -370,24 +477,8 @@ def walk_turned(
     share
         The share applied (0 when none).
     """
-    drift = np.angle(np.exp(1j * (alpha_walk - alpha)))
-    drift = np.where(np.abs(drift) <= max_drift, drift, 0.0)  # NaN compares False
     if share is None:
-        share = 0.0
-        if "L" in markers and "R" in markers:
-            across = (
-                positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
-            )
-            measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 deg
-            turn = np.angle(np.exp(1j * (measured - alpha)))
-            seen = np.isfinite(turn) & (drift != 0.0)
-            have = seen.any(axis=0)
-            if have.any():
-                own = np.zeros(alpha.shape[1])
-                own[have] = np.nanmedian(np.where(seen, turn, np.nan)[:, have], axis=0)
-                turn = np.angle(np.exp(1j * (turn - own)))
-                x, y = drift[seen], turn[seen]
-                share = float(np.clip(np.dot(x, y) / np.dot(x, x), 0.0, 1.0))
+        share, _ = walk_turn_share(alpha, alpha_walk, positions, markers, max_drift=max_drift)
         if share < min_share:
             return alpha, 0.0
-    return np.asarray(alpha + share * drift), float(share)
+    return np.asarray(alpha + share * _drift(alpha, alpha_walk, max_drift)), float(share)

@@ -213,3 +213,22 @@ def test_torsos_turning_with_their_walk_are_followed():
     assert followed < 0.9 * along_lane  # 18.7 against 22.7 mm when written
     everywhere = horizontal_error(truth, traj.positions).mean()
     assert everywhere < horizontal_error(truth, plain.positions).mean()
+
+
+@pytest.mark.parametrize(
+    ("follow", "seen_share", "expected"),
+    [(0.0, 1.0, False), (1.0, 1.0, True), (0.0, 0.5, True)],
+)
+def test_the_cheap_measure_decides_whether_to_follow_the_walk(rng, follow, seen_share, expected):
+    """Torsos facing along the lane, seen steadily: the cheap measure says no and the
+    skeleton-corrected velocity is not computed; torsos turning with the walk: yes;
+    markers flickering (no steady window): the full measure decides."""
+    from crowdmocap.reconstruction.estimate import _may_follow_walk
+    from crowdmocap.reconstruction.orientation import rough_centre
+
+    from .test_orientation import MARKERS, _drifting
+
+    alpha, _, positions, _ = _drifting(rng, follow=follow, seen_share=seen_share)
+    names = tuple(f"P{i + 1:02d}" for i in range(positions.shape[1]))
+    marker_set = MarkerSet(100.0, names, MARKERS, positions)
+    assert _may_follow_walk(marker_set, rough_centre(positions), alpha) is expected

@@ -14,6 +14,9 @@ from crowdmocap.reconstruction import EstimationOptions
 from crowdmocap.reconstruction.orientation import (
     estimate_orientation,
     place_corrected,
+    rough_centre,
+    steady_walking_direction,
+    walk_turn_share,
     walk_turned,
 )
 
@@ -73,10 +76,13 @@ def test_place_window_option_is_validated():
         EstimationOptions(place_window_m=-0.5)
 
 
-def _drifting(rng, *, follow: float, n_people: int = 8, n_frames: int = 3000):
+def _drifting(
+    rng, *, follow: float, n_people: int = 8, n_frames: int = 3000, seen_share: float = 0.5
+):
     """Walkers at 1 m/s weaving across the lane (0.15 m at 0.2 Hz, ~11 degrees of
     drift); their shoulders face the lane direction turned by ``follow`` times the
-    drift, plus their own heading offset and a gait yaw of 4 degrees."""
+    drift, plus their own heading offset and a gait yaw of 4 degrees. Each frame shows
+    both shoulders with probability ``seen_share``."""
     t = np.arange(n_frames) / 100.0
     s = (rng.uniform(0, LANE.length, n_people)[None, :] + 1.0 * t[:, None]) % LANE.length
     phase = rng.uniform(0, 2 * np.pi, n_people)[None, :]
@@ -93,7 +99,7 @@ def _drifting(rng, *, follow: float, n_people: int = 8, n_frames: int = 3000):
     heading = alpha + follow * drift + own[None, :] + gait
     left = np.stack((-np.sin(heading), np.cos(heading)), axis=-1) * 0.2
     positions = np.full((n_frames, n_people, 4, 3), np.nan)
-    seen = rng.random((n_frames, n_people)) < 0.5
+    seen = rng.random((n_frames, n_people)) < seen_share
     positions[seen, 1, :2] = (xy + left)[seen]
     positions[seen, 2, :2] = (xy - left)[seen]
     positions[seen, 1:3, 2] = 1.4
@@ -108,6 +114,10 @@ def test_torsos_that_turn_with_their_drift_are_measured_and_followed(rng, follow
     assert np.degrees(drift.std()) > 5.0  # the scene drifts far more than the gait yaw
     out, share = walk_turned(alpha, walk, positions, MARKERS)
     assert share == pytest.approx(follow, abs=0.05)
+    assert walk_turn_share(alpha, walk, positions, MARKERS) == (
+        share,
+        np.isfinite(positions[..., 1, 0]).sum(),
+    )
     assert np.abs(out - alpha - follow * drift).max() < np.radians(0.6)
 
 
@@ -141,3 +151,25 @@ def test_drift_beyond_the_limit_turns_nothing(rng):
 def test_walk_turn_share_option_is_validated():
     with pytest.raises(ConfigError, match="walk_turn_share"):
         EstimationOptions(walk_turn_share=1.5)
+
+
+@pytest.mark.parametrize("follow", [0.0, 1.0])
+def test_steady_walking_direction_measures_the_share_cheaply(rng, follow):
+    """Where the same markers stay seen, the mean of the markers seen walks with the
+    body: its direction measures the share without a skeleton; where the markers seen
+    change within the window (every frame here, half the time) it gives nothing."""
+    alpha, walk, positions, _ = _drifting(rng, follow=follow, seen_share=1.0)
+    steady = steady_walking_direction(positions, rough_centre(positions), frame_rate=100.0)
+    inner = slice(25, -25)  # half a window from the trial's ends
+    assert np.isfinite(steady[inner]).all()
+    assert np.abs(np.angle(np.exp(1j * (steady - walk))))[inner].max() < np.radians(1.0)
+    share, n_frames = walk_turn_share(alpha, steady, positions, MARKERS)
+    assert share == pytest.approx(follow, abs=0.05)
+    assert n_frames == np.isfinite(steady).sum()
+    _, _, flickering, _ = _drifting(rng, follow=follow, seen_share=0.5)
+    flicker = steady_walking_direction(flickering, rough_centre(flickering), frame_rate=100.0)
+    assert np.isnan(flicker).all()
+    standing = np.repeat(positions[:1], positions.shape[0], axis=0)
+    assert np.isnan(
+        steady_walking_direction(standing, rough_centre(standing), frame_rate=100.0)
+    ).all()
