@@ -357,8 +357,11 @@ def _may_follow_walk(marker_set: MarkerSet, rough: FloatArray, alpha: FloatArray
 
     A cheap first measure of :func:`.walk_turn_share` on the frames whose markers seen
     stay the same for half a second (:func:`.steady_walking_direction`); too few such
-    frames (markers flickering) leave the question to the full measure.
+    frames (markers flickering) leave the question to the full measure. Without both
+    shoulders nothing measures it.
     """
+    if not {"L", "R"} <= set(marker_set.markers):
+        return False
     steady = steady_walking_direction(
         marker_set.positions, rough, frame_rate=marker_set.frame_rate
     )

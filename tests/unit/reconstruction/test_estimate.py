@@ -232,3 +232,16 @@ def test_the_cheap_measure_decides_whether_to_follow_the_walk(rng, follow, seen_
     names = tuple(f"P{i + 1:02d}" for i in range(positions.shape[1]))
     marker_set = MarkerSet(100.0, names, MARKERS, positions)
     assert _may_follow_walk(marker_set, rough_centre(positions), alpha) is expected
+
+
+def test_without_both_shoulders_nothing_measures_the_walk_turn(rng):
+    """A marker set without L and R cannot show how the torsos turn: no extra work."""
+    from crowdmocap.reconstruction.estimate import _may_follow_walk
+    from crowdmocap.reconstruction.orientation import rough_centre
+
+    from .test_orientation import _drifting
+
+    alpha, _, positions, _ = _drifting(rng, follow=1.0, seen_share=1.0)
+    heads = positions[:, :, 1:2]  # the left shoulders alone, named H
+    marker_set = MarkerSet(100.0, tuple(f"P{i}" for i in range(heads.shape[1])), ("H",), heads)
+    assert _may_follow_walk(marker_set, rough_centre(heads), alpha) is False
