@@ -9,6 +9,11 @@ it, clear of both, and the order says exactly one participant walks between thos
 two, the fragment is that participant's or a ghost's. A ghost is told apart by what
 a marker does: it travels with the crowd around it, at the height and place across
 the lane of the trial's markers.
+
+All of this holds in single file only: where the walkers' bodies fill a band across
+the lane wide enough for two abreast (:func:`walked_band`, ``single_file_max_band_m``),
+one may overtake another, and the pipeline uses neither these claims nor the order's
+link penalties.
 """
 
 from __future__ import annotations
@@ -20,14 +25,32 @@ from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import IntArray, SampleTable, circular_difference
 from crowdmocap.labeling.assignment import ParticipantTracks
 from crowdmocap.labeling.options import LabelingOptions
+from crowdmocap.labeling.tracks import GroupTracks
 
-__all__ = ["claim_between_neighbours", "lane_order"]
+__all__ = ["claim_between_neighbours", "lane_order", "walked_band"]
 
 BoolArray = NDArray[np.bool_]
 
 #: Height and across-lane band of the trial's markers: their 0.5-99.5 % range
 #: widened by this much (m).
 BAND_MARGIN_M = 0.05
+
+
+def walked_band(tracks: GroupTracks, is_multi: BoolArray) -> float:
+    """Width (m) of the band across the lane that the walkers' bodies fill.
+
+    The 0.5-99.5 % range of the place across the lane of the groups that hold several
+    markers (bodies), over their frames with two markers or more; 0 without any. Walkers
+    pass each other only where this leaves room for two bodies abreast.
+    """
+    if not is_multi.any():
+        return 0.0
+    body = np.repeat(is_multi, np.diff(tracks.offset))
+    d = tracks.d[body & (tracks.count >= 2) & np.isfinite(tracks.d)]
+    if d.size == 0:
+        return 0.0
+    low, high = np.percentile(d, [0.5, 99.5])
+    return float(high - low)
 
 
 def lane_order(ptracks: ParticipantTracks) -> IntArray:

@@ -271,6 +271,13 @@ class LabelingOptions:
         puts there (see :mod:`~crowdmocap.labeling.lane_order`): it lies between the
         walkers known nearest behind and ahead of it, exactly one participant walks
         between those two and that one is seen on none of its frames.
+    single_file_max_band_m
+        The order along the lane (``link_order_penalty_m``, ``order_claims``) is used
+        only where the walkers' bodies fill a band across the lane at most this wide
+        (:func:`~crowdmocap.labeling.lane_order.walked_band`): a wider band leaves room
+        to overtake (bands of 0.39-0.64 m on the project's single-file trials and real
+        oval replays, 0.86-0.98 m with overtaking in 1.2-1.4 m lanes). ``inf`` always
+        uses it.
     continuation_claims
         Give a fragment nobody keeps to the participant whose marker it resumes
         (starting within ``name_continuity_gap_s`` of a fragment's end, within
@@ -369,6 +376,7 @@ class LabelingOptions:
     assign_rigid_min_travel_m: float = 0.04
     assign_standing_travel_m: float = 0.04
     order_claims: bool = True
+    single_file_max_band_m: float = 0.75
     continuation_claims: bool = True
     order_clearance_m: float = 0.3
     order_min_crowd_speed_m_per_s: float = 0.15
@@ -427,6 +435,7 @@ class LabelingOptions:
             "name_reappear_height_m",
             "order_clearance_m",
             "order_min_crowd_speed_m_per_s",
+            "single_file_max_band_m",
         )
         for name in positive:
             value = getattr(self, name)

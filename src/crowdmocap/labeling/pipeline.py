@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from crowdmocap.labeling.ghosts import (
     still_in_moving_crowd,
 )
 from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
-from crowdmocap.labeling.lane_order import claim_between_neighbours
+from crowdmocap.labeling.lane_order import claim_between_neighbours, walked_band
 from crowdmocap.labeling.linking import (
     continuity_links,
     estimate_participant_count,
@@ -179,6 +180,12 @@ def label_capture(
     )
     is_multi = np.zeros(tracks.n_groups, dtype=bool)
     is_multi[multi] = True
+    # Room to overtake: the order along the lane says nothing (neither link penalties
+    # nor claims by the order).
+    band = walked_band(tracks, is_multi)
+    single_file = band <= options.single_file_max_band_m
+    if not single_file:
+        options = replace(options, link_order_penalty_m=0.0, order_claims=False)
     flow_rows = np.flatnonzero(
         (group[table.fragment] >= 0) & is_multi[np.maximum(group[table.fragment], 0)]
     )
@@ -583,6 +590,8 @@ def label_capture(
         "n_links": int(linking.links.shape[0]),
         "n_chains_absorbed": len(absorbed),
         "n_static_reflections": int(static.sum() + lone_static.sum()),
+        "walked_band_m": band,
+        "single_file": bool(single_file),
         "ghost_rule": options.ghost_rule,
         "labeled_share": float(
             lengths[status == STATUS_LABELED].sum() / max(1, int(lengths.sum()))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from crowdmocap.data import STATUS_GHOST, STATUS_LABELED, Capture
+from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import CircleLane, Lane
 from crowdmocap.labeling import LabelingOptions, label_capture
 
@@ -96,6 +97,28 @@ def test_overtaking_in_a_wide_lane(rng):
     scores = score_scene(scene, result)
     assert scores.right_participant >= 0.995
     assert scores.right_name >= 0.99
+
+
+def test_a_band_wide_enough_to_overtake_turns_the_single_file_order_off(rng):
+    """Walkers spread 0.9 m across a wide lane, the fast ones passing the slow: the
+    order along the lane says nothing there, so neither its link penalties nor its
+    claims are used (``single_file`` False); a single file keeps them."""
+    lane = CircleLane(2.0)
+    n_frames = 120 * 10
+    t = np.arange(n_frames) / 120
+    s = np.column_stack((0.3 + 1.2 * t, 1.0 + 0.8 * t, 4.0 + 1.1 * t, 6.0 + 0.8 * t))
+    d = np.tile([-0.45, 0.45, 0.0, -0.45], (n_frames, 1))
+    scene = make_scene(s, d, rng=rng, loss=0.2, tau_s=0.2)
+    result = label_capture(scene.capture, lane, n_participants=4)
+    assert result.info["walked_band_m"] > 0.85  # centres 0.9 m apart, bodies wider
+    assert result.info["single_file"] is False
+    assert score_scene(scene, result).right_participant >= 0.995
+    s, d = single_file(12, 8.0, rng=rng)
+    narrow = label_capture(make_scene(s, d, rng=rng).capture, lane, n_participants=12)
+    assert narrow.info["walked_band_m"] < 0.5
+    assert narrow.info["single_file"] is True
+    with pytest.raises(ConfigError, match="single_file_max_band_m"):
+        LabelingOptions(single_file_max_band_m=0.0)
 
 
 def test_static_reflection_where_a_participant_stands_in_a_jam(rng):
