@@ -149,6 +149,27 @@ def estimate_orientation(
     return alpha
 
 
+def _shoulder_heading(positions: FloatArray, markers: tuple[str, ...]) -> FloatArray:
+    """Heading the shoulders show: ``L - R`` turned by -90 degrees (radians).
+
+    NaN where either is missing; ``markers`` must include ``L`` and ``R``.
+    """
+    across = positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
+    return np.asarray(np.arctan2(-across[..., 0], across[..., 1]))
+
+
+def _less_own_turn(turn: FloatArray, seen: NDArray[np.bool_]) -> FloatArray:
+    """``turn`` less each participant's median over its ``seen`` frames, wrapped.
+
+    That median is the participant's own heading offset (shoulders not square), which
+    the skeleton holds; participants never seen keep their turn.
+    """
+    have = seen.any(axis=0)
+    own = np.zeros(turn.shape[1])
+    own[have] = np.nanmedian(np.where(seen, turn, np.nan)[:, have], axis=0)
+    return np.asarray(np.angle(np.exp(1j * (turn - own))))
+
+
 def _window_means(
     weight: FloatArray, values: tuple[FloatArray, ...], half: int
 ) -> tuple[FloatArray, tuple[FloatArray, ...]]:
@@ -212,11 +233,8 @@ def shoulder_corrected(
     """
     if "L" not in markers or "R" not in markers:
         return alpha
-    left = positions[:, :, markers.index("L"), :2]
-    right = positions[:, :, markers.index("R"), :2]
-    across = left - right
-    seen = np.isfinite(across).all(axis=-1) & np.isfinite(alpha)
-    measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 degrees
+    measured = _shoulder_heading(positions, markers)
+    seen = np.isfinite(measured) & np.isfinite(alpha)
     diff = np.where(seen, measured - np.where(np.isfinite(alpha), alpha, 0.0), 0.0)
     weight = seen.astype(np.float64)
     turn = np.zeros(alpha.shape)
@@ -293,17 +311,13 @@ def place_corrected(
     """
     if "L" not in markers or "R" not in markers:
         return alpha
-    across = positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
+    measured = _shoulder_heading(positions, markers)
     s, _ = lane.to_lane(centre[..., :2])
-    seen = np.isfinite(across).all(axis=-1) & np.isfinite(alpha) & np.isfinite(s)
+    seen = np.isfinite(measured) & np.isfinite(alpha) & np.isfinite(s)
     if not seen.any():
         return alpha
-    measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 degrees
     diff = np.angle(np.exp(1j * (measured - np.where(seen, alpha, 0.0))))
-    have = seen.any(axis=0)
-    own = np.zeros(alpha.shape[1])
-    own[have] = np.nanmedian(np.where(seen, diff, np.nan)[:, have], axis=0)
-    diff = np.angle(np.exp(1j * (diff - own)))
+    diff = _less_own_turn(diff, seen)
     seen &= np.abs(diff) <= max_turn
     n_bins = max(4, round(lane.length / bin_m))
     position = np.where(np.isfinite(s), s, 0.0) / lane.length * n_bins
@@ -415,16 +429,11 @@ def walk_turn_share(
     if "L" not in markers or "R" not in markers:
         return 0.0, 0
     drift = _drift(alpha, alpha_walk, max_drift)
-    across = positions[:, :, markers.index("L"), :2] - positions[:, :, markers.index("R"), :2]
-    measured = np.arctan2(-across[..., 0], across[..., 1])  # L - R turned by -90 degrees
-    turn = np.angle(np.exp(1j * (measured - alpha)))
+    turn = np.angle(np.exp(1j * (_shoulder_heading(positions, markers) - alpha)))
     seen = np.isfinite(turn) & (drift != 0.0)
-    have = seen.any(axis=0)
-    if not have.any():
+    if not seen.any():
         return 0.0, 0
-    own = np.zeros(alpha.shape[1])
-    own[have] = np.nanmedian(np.where(seen, turn, np.nan)[:, have], axis=0)
-    turn = np.angle(np.exp(1j * (turn - own)))
+    turn = _less_own_turn(turn, seen)
     x, y = drift[seen], turn[seen]
     return float(np.clip(np.dot(x, y) / np.dot(x, x), 0.0, 1.0)), int(x.size)
 

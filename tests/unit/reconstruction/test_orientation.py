@@ -29,6 +29,18 @@ def _delta(s: np.ndarray) -> np.ndarray:
     return np.radians(4.0) * np.sin(2 * np.pi * s / LANE.length)
 
 
+def _shoulders(rng, xy: np.ndarray, heading: np.ndarray, share: float) -> np.ndarray:
+    """Markers ``(n_frames, n_people, 4, 3)``: L and R 0.2 m either side of ``xy``
+    across ``heading``, at 1.4 m, each frame seen with probability ``share``."""
+    left = np.stack((-np.sin(heading), np.cos(heading)), axis=-1) * 0.2
+    positions = np.full((*xy.shape[:2], 4, 3), np.nan)
+    seen = rng.random(xy.shape[:2]) < share
+    positions[seen, 1, :2] = (xy + left)[seen]
+    positions[seen, 2, :2] = (xy - left)[seen]
+    positions[seen, 1:3, 2] = 1.4
+    return positions
+
+
 def _scene(rng, *, n_people: int = 8, n_frames: int = 6000, shoulders: float = 1.0):
     """Walkers at 1 m/s for 60 s (four laps); L and R seen on a ``shoulders`` share."""
     t = np.arange(n_frames) / 100.0
@@ -38,12 +50,7 @@ def _scene(rng, *, n_people: int = 8, n_frames: int = 6000, shoulders: float = 1
     alpha = estimate_orientation(LANE, centre, sign=np.ones(n_people))
     own = np.radians(rng.normal(0.0, 3.0, n_people))
     heading = alpha + _delta(s) + own[None, :]
-    left = np.stack((-np.sin(heading), np.cos(heading)), axis=-1) * 0.2
-    positions = np.full((n_frames, n_people, 4, 3), np.nan)
-    seen = rng.random((n_frames, n_people)) < shoulders
-    positions[seen, 1, :2] = (xy + left)[seen]
-    positions[seen, 2, :2] = (xy - left)[seen]
-    positions[seen, 1:3, 2] = 1.4
+    positions = _shoulders(rng, xy, heading, shoulders)
     return alpha, positions, centre, s
 
 
@@ -97,12 +104,7 @@ def _drifting(
     own = np.radians(rng.normal(0.0, 3.0, n_people))
     gait = np.radians(4.0) * np.sin(2 * np.pi * 0.9 * t[:, None] + phase)
     heading = alpha + follow * drift + own[None, :] + gait
-    left = np.stack((-np.sin(heading), np.cos(heading)), axis=-1) * 0.2
-    positions = np.full((n_frames, n_people, 4, 3), np.nan)
-    seen = rng.random((n_frames, n_people)) < seen_share
-    positions[seen, 1, :2] = (xy + left)[seen]
-    positions[seen, 2, :2] = (xy - left)[seen]
-    positions[seen, 1:3, 2] = 1.4
+    positions = _shoulders(rng, xy, heading, seen_share)
     return alpha, walk, positions, drift
 
 
