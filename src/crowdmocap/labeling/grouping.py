@@ -34,9 +34,31 @@ from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import IntArray, SampleTable, fragment_mean, walking_heading
 from crowdmocap.labeling.options import LabelingOptions
 
-__all__ = ["FragmentPairs", "Grouping", "find_fragment_pairs", "group_fragments"]
+__all__ = [
+    "FragmentPairs",
+    "Grouping",
+    "find_fragment_pairs",
+    "group_fragments",
+    "measured_height_gap",
+]
 
 FloatArray = NDArray[np.float64]
+
+#: Pairs sure to be one body: seen together this long (s), ...
+SURE_OVERLAP_S = 1.0
+#: ... their 3-D distance varying by less than this (m, standard deviation).
+SURE_RIGID_M = 0.01
+#: A height difference (m) is a level of the trial's bodies when this many sure pairs,
+#: or this share of them, lie within ``LEVEL_BIN_M`` of it (one pair is no level).
+LEVEL_MIN_COUNT = 3
+LEVEL_MIN_SHARE = 0.005
+LEVEL_BIN_M = 0.005
+#: The gap starts this far (m) above the shoulders' level ...
+LEVEL_MARGIN_M = 0.015
+#: ... but never higher than this (m).
+LEVEL_MAX_LOW_M = 0.1
+#: Fewest sure pairs for a measure; with fewer the option's gap is kept.
+LEVEL_MIN_PAIRS = 20
 
 
 @dataclass(frozen=True)
@@ -88,6 +110,9 @@ class Grouping:
         was refused (too many markers at once, or forbidden).
     n_evicted
         Short fragments taken out of a group to let a merge go ahead.
+    height_gap
+        The ``(low, high)`` heights apart that no two markers of one group were
+        (:func:`measured_height_gap`).
     """
 
     group: IntArray
@@ -95,6 +120,7 @@ class Grouping:
     merges: FloatArray
     refused: FloatArray
     n_evicted: int = 0
+    height_gap: tuple[float, float] = (0.0, 0.0)
 
 
 def _stride(frame_rate: float, rate_hz: float) -> int:
@@ -344,6 +370,74 @@ def _evictions(
     return gone
 
 
+def measured_height_gap(
+    pairs: FragmentPairs,
+    height: FloatArray,
+    eligible: NDArray[np.bool_],
+    options: LabelingOptions,
+) -> tuple[float, float]:
+    """Heights apart that no two markers of one body are, widened to the trial's bodies.
+
+    ``options.group_height_gap_m`` assumes the shoulder markers within a few
+    centimetres of one another in height; a marker set whose inner right shoulder
+    ``N`` sits 5 cm above ``R`` (a marker nearer the neck) would then never be grouped
+    with its own shoulders. With ``options.group_height_gap_from_trial``, the heights
+    apart of the pairs sure to be one body are measured: seen together at least
+    :data:`SURE_OVERLAP_S`, their 3-D distance varying by less than
+    :data:`SURE_RIGID_M`, close along the lane, not one point. Where enough of them
+    lie together (:data:`LEVEL_MIN_COUNT` or :data:`LEVEL_MIN_SHARE` within
+    :data:`LEVEL_BIN_M`) there is a level of the bodies (0 for L and R, N's height
+    above them, the head's); the widest empty stretch between such levels separates
+    the shoulders from the head. The gap's low edge is raised to
+    :data:`LEVEL_MARGIN_M` above the highest shoulder level (at most
+    :data:`LEVEL_MAX_LOW_M`), its high edge kept 0.02 m above the low. With fewer
+    than :data:`LEVEL_MIN_PAIRS` sure pairs, or no shoulder level at 0, the option's
+    gap is kept.
+
+    Parameters
+    ----------
+    pairs
+        Fragment pairs of :func:`find_fragment_pairs`.
+    height
+        ``(n_fragments,)`` mean height of each fragment (m).
+    eligible
+        ``(n_fragments,)`` fragments taking part in the grouping.
+    options
+        Labeling options.
+
+    Returns
+    -------
+    tuple of float
+        ``(low, high)`` in metres.
+    """
+    low, high = options.group_height_gap_m
+    if not options.group_height_gap_from_trial or low >= high:
+        return float(low), float(high)
+    sure = (
+        eligible[pairs.first]
+        & eligible[pairs.second]
+        & (pairs.n_close == pairs.n_overlap)
+        & (pairs.n_overlap >= SURE_OVERLAP_S * options.group_sample_rate_hz)
+        & (pairs.std_distance < SURE_RIGID_M)
+        & (pairs.mean_distance > 0.02)
+        & (pairs.mean_ds < options.group_mean_distance_m)
+    )
+    n_sure = int(np.count_nonzero(sure))
+    if n_sure < LEVEL_MIN_PAIRS:
+        return float(low), float(high)
+    dz = np.sort(np.abs(height[pairs.first[sure]] - height[pairs.second[sure]]))
+    around = np.searchsorted(dz, dz + LEVEL_BIN_M, side="right") - np.searchsorted(
+        dz, dz - LEVEL_BIN_M, side="left"
+    )
+    levels = dz[around >= max(LEVEL_MIN_COUNT, LEVEL_MIN_SHARE * n_sure)]
+    if levels.size == 0 or levels[0] > low:
+        return float(low), float(high)
+    widest = int(np.argmax(np.diff(levels))) if levels.size > 1 else 0
+    shoulders = float(levels[widest])
+    low = min(max(low, shoulders + LEVEL_MARGIN_M), LEVEL_MAX_LOW_M)
+    return float(low), float(max(high, low + 0.02))
+
+
 def group_fragments(
     capture: Capture,
     table: SampleTable,
@@ -384,7 +478,7 @@ def group_fragments(
     n_frag = capture.n_fragments
     height = fragment_mean(table.z, capture.fragment_offset)
     dz = np.abs(height[pairs.first] - height[pairs.second])
-    gap_low, gap_high = options.group_height_gap_m
+    gap_low, gap_high = measured_height_gap(pairs, height, eligible, options)
     levels = (dz <= gap_low) | (
         (dz >= gap_high) & (pairs.mean_distance <= options.group_head_span_m)
     )
@@ -546,4 +640,5 @@ def group_fragments(
         merges=np.array(merges, dtype=np.float64).reshape(-1, 3),
         refused=np.array(refused, dtype=np.float64).reshape(-1, 3),
         n_evicted=n_evicted,
+        height_gap=(gap_low, gap_high),
     )

@@ -41,6 +41,13 @@ class LabelingOptions:
         pairs of one body) none was between 0.04 and 0.15 m apart, while two walkers
         side by side whose shoulders differ by 6 cm were grouped through such pairs.
         Two fragments this far apart in mean height never share a group.
+    group_height_gap_from_trial
+        Raise the gap's low edge above the shoulder level measured on the trial's
+        pairs sure to be one body
+        (:func:`~crowdmocap.labeling.grouping.measured_height_gap`): a marker set
+        whose ``N`` sits 4-6 cm above ``R`` kept 77-88 % of the samples with the
+        right participant with the fixed gap, 100 % with the measured one. The gap
+        used is reported as ``labeling.height_gap_m``.
     group_head_span_m
         Grouping: largest mean 3-D distance between a head and a shoulder of one body
         (two fragments at least ``group_height_gap_m[1]`` apart in height). On three
@@ -308,6 +315,7 @@ class LabelingOptions:
     group_max_span_m: float = 0.6
     group_rigid_std_m: float = 0.05
     group_height_gap_m: tuple[float, float] = (0.05, 0.12)
+    group_height_gap_from_trial: bool = True
     group_head_span_m: float = 0.5
     group_sample_rate_hz: float = 40.0
     group_evict_max_s: float = 1.0

@@ -584,6 +584,7 @@ def label_capture(
         "n_split": int(n_frag - capture.n_fragments),
         "n_groups": int(tracks.n_groups),
         "n_group_evictions": int(grouping.n_evicted),
+        "height_gap_m": list(grouping.height_gap),
         "n_parallel_joins": len(parallel),
         "n_tracks": int(keep.size),
         "n_chains": int(linking.n_chains),

@@ -90,12 +90,14 @@ def bodies(
     heights: NDArray[np.float64],
     widths: NDArray[np.float64] | None = None,
     turn: NDArray[np.float64] | float = 0.0,
+    skeleton: NDArray[np.float64] = SKELETON,
 ) -> NDArray[np.float64]:
     """Marker positions ``(n_frames, n_participants, 4, 3)`` of rigid bodies.
 
     ``s``, ``d`` are ``(n_frames, n_participants)`` centre lane coordinates,
     ``direction`` +1 (counter-clockwise) or -1 per participant, ``heights`` the
-    shoulder heights, ``turn`` the torsos' angle (rad, to the left) from the lane.
+    shoulder heights, ``turn`` the torsos' angle (rad, to the left) from the lane,
+    ``skeleton`` the marker offsets (as :data:`SKELETON`).
     """
     n_frames, n_people = s.shape
     centre = lane.from_lane(s, d)  # (f, p, 2)
@@ -109,7 +111,7 @@ def bodies(
         axis=-1,
     )
     left = np.stack((-tangent[..., 1], tangent[..., 0]), axis=-1)
-    skel = np.broadcast_to(SKELETON, (n_people, 4, 3)).copy()
+    skel = np.broadcast_to(skeleton, (n_people, 4, 3)).copy()
     if widths is not None:
         skel[:, :, 1] *= widths[:, None] / 0.39
     out = np.empty((n_frames, n_people, 4, 3))
@@ -137,6 +139,7 @@ def make_scene(
     ghost_starts: list[int] | None = None,
     noise_m: float = 0.002,
     turn: NDArray[np.float64] | float = 0.0,
+    skeleton: NDArray[np.float64] = SKELETON,
 ) -> Scene:
     """Build a scene from centre trajectories in lane coordinates.
 
@@ -149,6 +152,8 @@ def make_scene(
     turn
         Torsos' angle (rad, to the left) from the lane, scalar or
         ``(n_frames, n_participants)``.
+    skeleton
+        Marker offsets (forward, left, up) of every body, as :data:`SKELETON`.
     ghosts
         Ghost trajectories, each ``(length, 3)`` lane-frame positions, starting at
         the matching ``ghost_starts`` frame.
@@ -157,7 +162,7 @@ def make_scene(
     n_frames, n_people = s.shape
     heights = 1.35 + 0.15 * rng.random(n_people)
     widths = 0.36 + 0.06 * rng.random(n_people)
-    pos = bodies(s, d, lane, direction, heights, widths, turn)
+    pos = bodies(s, d, lane, direction, heights, widths, turn, skeleton)
     pos += rng.normal(0.0, noise_m, pos.shape)
     vis = visibility(n_frames, n_people * 4, loss, tau_s * frame_rate, rng)
     vis = vis.reshape(n_frames, n_people, 4)

@@ -7,7 +7,12 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.geometry.lane import CircleLane
 from crowdmocap.labeling._tables import SampleTable
-from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
+from crowdmocap.labeling.grouping import (
+    FragmentPairs,
+    find_fragment_pairs,
+    group_fragments,
+    measured_height_gap,
+)
 from crowdmocap.labeling.options import LabelingOptions
 
 from ._scenes import make_scene, single_file
@@ -167,3 +172,46 @@ def test_walkers_abreast_in_a_jam_are_not_grouped_through_a_head():
     assert group[0] != group[2]
     free = LabelingOptions(group_head_span_m=10.0)
     assert np.unique(group_fragments(cap, table, eligible=eligible, options=free).group).size == 1
+
+
+def _pairs_at_heights(dz: list[float], *, std: float = 0.001, overlap: int = 80):
+    """Sure pairs of fragments ``2k``, ``2k + 1`` whose mean heights differ by ``dz[k]``."""
+    n = len(dz)
+    height = np.zeros(2 * n)
+    height[1::2] = dz
+    ones = np.ones(n, np.int64)
+    pairs = FragmentPairs(
+        first=np.arange(0, 2 * n, 2),
+        second=np.arange(1, 2 * n, 2),
+        n_close=overlap * ones,
+        n_overlap=overlap * ones,
+        mean_ds=np.full(n, 0.05),
+        mean_distance=np.full(n, 0.3),
+        std_distance=np.full(n, std),
+    )
+    return pairs, height, np.ones(2 * n, bool)
+
+
+def test_height_gap_follows_the_trials_shoulder_levels(rng):
+    """Pairs sure to be one body at three levels: L-R (0-1 cm apart), N 5-6 cm above
+    them, the head 0.2-0.25 m above. The gap starts 1.5 cm above the N level, stays
+    the option's where the shoulders are level, ignores a few pairs in between (two
+    walkers abreast), pairs that are not rigid, and too few pairs; off, the option's."""
+    shoulders = rng.uniform(0.0, 0.01, 60).tolist()
+    n_level = rng.uniform(0.05, 0.06, 60).tolist()
+    head = rng.uniform(0.2, 0.25, 60).tolist()
+    options = LabelingOptions()
+    pairs, height, eligible = _pairs_at_heights(shoulders + n_level + head)
+    low, high = measured_height_gap(pairs, height, eligible, options)
+    assert np.isclose(low, max(n_level) + 0.015)
+    assert high == 0.12
+    level = _pairs_at_heights(shoulders + head + [0.09, 0.14])
+    assert measured_height_gap(*level, options) == (0.05, 0.12)
+    loose = _pairs_at_heights(shoulders + n_level + head, std=0.03)
+    assert measured_height_gap(*loose, options) == (0.05, 0.12)
+    few = _pairs_at_heights(shoulders[:5] + n_level[:5] + head[:5])
+    assert measured_height_gap(*few, options) == (0.05, 0.12)
+    off = LabelingOptions(group_height_gap_from_trial=False)
+    assert measured_height_gap(pairs, height, eligible, off) == (0.05, 0.12)
+    raised = measured_height_gap(*_pairs_at_heights(shoulders + [0.095] * 60 + head), options)
+    assert np.allclose(raised, (0.1, 0.12))

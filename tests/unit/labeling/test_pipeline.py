@@ -11,7 +11,7 @@ from crowdmocap.geometry.lane import CircleLane, Lane
 from crowdmocap.labeling import LabelingOptions, label_capture
 
 from ._metrics import score_scene
-from ._scenes import ghost_fragments, make_scene, single_file
+from ._scenes import SKELETON, ghost_fragments, make_scene, single_file
 
 
 def _oval_lane() -> Lane | None:
@@ -119,6 +119,29 @@ def test_a_band_wide_enough_to_overtake_turns_the_single_file_order_off(rng):
     assert narrow.info["single_file"] is True
     with pytest.raises(ConfigError, match="single_file_max_band_m"):
         LabelingOptions(single_file_max_band_m=0.0)
+
+
+def test_an_inner_shoulder_marker_above_the_others_is_grouped_with_its_body(rng):
+    """A marker set whose N sits 6 cm above L and R (a marker nearer the neck), the
+    head 16 cm above N: 12 walkers, 20 % loss. The fixed gap (no two markers of one
+    body 5-12 cm apart in height) keeps N from its own shoulders and mixes walkers up;
+    the gap measured on the trial's bodies (from 7.5 cm) labels every sample right."""
+    lane = CircleLane(2.0)
+    s, d = single_file(12, 12.0, rng=rng)
+    skeleton = SKELETON.copy()
+    skeleton[3, 2] = 0.06
+    scene = make_scene(s, d, rng=rng, loss=0.2, skeleton=skeleton)
+    result = label_capture(scene.capture, lane, n_participants=12)
+    low, high = result.info["height_gap_m"]
+    assert 0.07 < low < 0.085
+    assert high == 0.12
+    scores = score_scene(scene, result)
+    assert scores.right_participant >= 0.999
+    assert scores.right_name >= 0.99
+    fixed = LabelingOptions(group_height_gap_from_trial=False)
+    before = label_capture(scene.capture, lane, n_participants=12, options=fixed)
+    assert before.info["height_gap_m"] == [0.05, 0.12]
+    assert score_scene(scene, before).right_participant < 0.95
 
 
 def test_static_reflection_where_a_participant_stands_in_a_jam(rng):
