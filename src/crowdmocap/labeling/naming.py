@@ -28,7 +28,11 @@ from crowdmocap.labeling.assignment import ParticipantTracks, track_heading
 from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.head_side import side_by_the_head
 from crowdmocap.labeling.options import LabelingOptions
-from crowdmocap.labeling.pair_distances import rename_by_pair_distances
+from crowdmocap.labeling.pair_distances import (
+    duplicate_points,
+    misfits_beside_markers,
+    rename_by_pair_distances,
+)
 from crowdmocap.labeling.role_swaps import free_roles, swap_overlapping_chains
 
 __all__ = ["Naming", "find_jumps", "name_markers", "split_jumps"]
@@ -1018,6 +1022,16 @@ def _name_participant(
                     mismatch_m=PAIR_MISMATCH_M, match_m=PAIR_MATCH_M, interchangeable=(2, 3),
                     fitting=(marker >= 0) & (named_cost < limit),
                 )  # fmt: skip
+                # Two points on one marker, or a ghost beside a marker that no role fits:
+                # the weaker is none of the body's.
+                twin = duplicate_points(capture, frags, marker, template, w_inf)
+                twin |= misfits_beside_markers(
+                    capture, frags, marker, template, w_inf,
+                    mismatch_m=PAIR_MISMATCH_M, interchangeable=(2, 3),
+                )  # fmt: skip
+                twin &= ~keep_anyway  # the user's fragments stay
+                marker[twin] = -1
+                conflict |= twin
             named = marker >= 0
             cost_out[named] = cost[named, marker[named]]
         role_row = marker[local]

@@ -17,7 +17,16 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray
 
-__all__ = ["co_visible_distances", "rename_by_pair_distances"]
+__all__ = [
+    "co_visible_distances",
+    "duplicate_points",
+    "misfits_beside_markers",
+    "rename_by_pair_distances",
+]
+
+#: Two named fragments seen together closer than this share of the two closest roles'
+#: distance (R and N, 7-8 cm apart) are two points on one marker.
+DUPLICATE_SHARE = 0.5
 
 
 def co_visible_distances(
@@ -80,6 +89,123 @@ def co_visible_distances(
     np.maximum.at(high, pair, dist)
     np.minimum.at(low, pair, dist)
     return a.astype(np.int64), b.astype(np.int64), mean, n_common, high - low
+
+
+def duplicate_points(
+    capture: Capture,
+    frags: IntArray,
+    marker: IntArray,
+    template: FloatArray,
+    support: FloatArray,
+    *,
+    share: float = DUPLICATE_SHARE,
+) -> np.ndarray:
+    """Named fragments seen beside another one of the body closer than two roles are.
+
+    A ghost moving with a marker a few centimetres from it (a second point the
+    cameras make of one marker) is seen with it, so the naming gives it a free role.
+    No two markers of a body are closer than the two closest roles of ``template``
+    (R and N); of two named fragments whose mean distance on their common frames is
+    under ``share`` times that, the one with less ``support`` (then the shorter) is
+    no marker of the body.
+
+    Parameters
+    ----------
+    capture
+        The capture.
+    frags
+        ``(k,)`` the participant's fragments.
+    marker
+        ``(k,)`` their roles (-1 for none).
+    template
+        ``(n_roles, 3)`` the participant's template (see
+        :func:`rename_by_pair_distances`).
+    support
+        ``(k,)`` how much evidence each name rests on.
+    share
+        Share of the two closest roles' distance under which two fragments are one
+        marker.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(k,)`` True for the fragments that are a second point on a marker.
+    """
+    out = np.zeros(frags.size, dtype=bool)
+    n_roles = template.shape[0]
+    if n_roles < 2:
+        return out
+    a, b, dist, _, _ = co_visible_distances(capture, frags)
+    between = np.linalg.norm(template[:, None, :] - template[None, :, :], axis=-1)
+    closest = between[~np.eye(n_roles, dtype=bool)].min()
+    twin = (marker[a] >= 0) & (marker[b] >= 0) & (dist < share * closest)
+    a, b = a[twin], b[twin]
+    length = capture.fragment_length[frags]
+    b_weaker = (support[b] < support[a]) | ((support[b] == support[a]) & (length[b] < length[a]))
+    out[np.where(b_weaker, b, a)] = True
+    return out
+
+
+def misfits_beside_markers(
+    capture: Capture,
+    frags: IntArray,
+    marker: IntArray,
+    template: FloatArray,
+    support: FloatArray,
+    *,
+    mismatch_m: float,
+    min_common: int = 2,
+    min_support: float = 24,
+    interchangeable: tuple[int, int] | None = None,
+) -> np.ndarray:
+    """Weak names whose distance to a well-supported marker seen with them misfits.
+
+    What :func:`rename_by_pair_distances` leaves: a pair of named fragments seen
+    together on ``min_common`` frames or more whose distance misses their roles' by
+    more than ``mismatch_m``, one name resting on ``min_support`` or more of
+    ``support`` apart from the pair's common frames and the other on none, the
+    stronger fitting every other marker seen with it (one at least). The weaker name
+    fitted no free role and says nothing but where it is beside the other: it is a
+    ghost moving beside a marker of the body (the naming's final pass gives such a
+    point a free role, an L a few centimetres from R), and no marker of the body.
+    Where the body's names are wrong (mirrored after a long gap), the stronger name
+    misfits other markers too and nothing is judged.
+
+    Parameters
+    ----------
+    capture, frags, marker, template, support, mismatch_m, min_common, min_support
+        As :func:`rename_by_pair_distances`.
+    interchangeable
+        Two roles that the check does not tell apart (R and N).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(k,)`` True for the weaker names of such pairs.
+    """
+    out = np.zeros(frags.size, dtype=bool)
+    a, b, dist, n_common, _ = co_visible_distances(capture, frags)
+    named = (marker[a] >= 0) & (marker[b] >= 0) & (n_common >= min_common)
+    a, b, dist, n_common = a[named], b[named], dist[named], n_common[named]
+    if a.size == 0:
+        return out
+    allowed = _role_distances(template, interchangeable)
+    bad = np.abs(dist[:, None] - allowed[marker[a], marker[b]]).min(axis=1) > mismatch_m
+    k = frags.size
+    n_bad = np.bincount(a[bad], minlength=k) + np.bincount(b[bad], minlength=k)
+    n_good = np.bincount(a[~bad], minlength=k) + np.bincount(b[~bad], minlength=k)
+    own_a, own_b = support[a] - n_common, support[b] - n_common
+    weaker = np.where(own_a < own_b, a, b)
+    stronger = np.where(own_a < own_b, b, a)
+    weak = (
+        bad
+        & (np.maximum(own_a, own_b) >= min_support)
+        & (np.minimum(own_a, own_b) <= 0)
+        & (n_bad[stronger] == 1)
+        & (n_good[stronger] >= 1)
+    )
+    out[weaker[weak]] = True
+    return out
 
 
 def _role_distances(template: FloatArray, interchangeable: tuple[int, int] | None) -> FloatArray:

@@ -11,7 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from crowdmocap.data import Capture
-from crowdmocap.labeling.pair_distances import co_visible_distances, rename_by_pair_distances
+from crowdmocap.labeling.pair_distances import (
+    co_visible_distances,
+    duplicate_points,
+    rename_by_pair_distances,
+)
 
 RATE = 120.0
 H, L, R, N = range(4)
@@ -127,3 +131,23 @@ def test_a_fitting_lone_name_is_not_mended_to_suit_a_ghost_beside_it():
         cap, np.arange(2), marker, TEMPLATE, support, cost, **kw, fitting=~fits
     )
     assert out.tolist() == [R, N]
+
+
+def test_a_second_point_on_a_marker_is_no_marker_of_the_body():
+    """R on frames 0-199 and N beside it (8 cm; the template's closest roles 0.11 m);
+    a point 2 cm from R on frames 50-79 (named L by the naming) is a second point on R,
+    the weaker of the two; one 6 cm from R (beyond half the R-N distance) is not; two
+    unnamed points are never judged; a point beside nothing is kept."""
+    cap = _capture([
+        (0, 200, (0, -0.2, 0)), (0, 200, (0, -0.12, 0.0)), (50, 80, (0, -0.2, 0.02)),
+        (90, 120, (0, -0.2, 0.06)), (130, 160, (0, 0.6, 0)),
+    ])  # fmt: skip
+    frags = np.arange(cap.n_fragments)
+    support = np.array([200.0, 200.0, 30.0, 30.0, 30.0])
+    twin = duplicate_points(cap, frags, np.array([R, N, L, L, H]), TEMPLATE, support)
+    assert twin.tolist() == [False, False, True, False, False]
+    unnamed = duplicate_points(cap, frags, np.array([R, N, -1, L, H]), TEMPLATE, support)
+    assert not unnamed.any()
+    # Equal support: the shorter one goes.
+    even = duplicate_points(cap, frags, np.array([R, N, L, L, H]), TEMPLATE, np.full(5, 9.0))
+    assert even.tolist() == [False, False, True, False, False]

@@ -11,7 +11,7 @@ from crowdmocap.geometry.lane import CircleLane, Lane
 from crowdmocap.labeling import LabelingOptions, label_capture
 
 from ._metrics import score_scene
-from ._scenes import SKELETON, ghost_fragments, make_scene, single_file
+from ._scenes import SKELETON, Scene, ghost_fragments, make_scene, single_file
 
 
 def _oval_lane() -> Lane | None:
@@ -142,6 +142,57 @@ def test_an_inner_shoulder_marker_above_the_others_is_grouped_with_its_body(rng)
     before = label_capture(scene.capture, lane, n_participants=12, options=fixed)
     assert before.info["height_gap_m"] == [0.05, 0.12]
     assert score_scene(scene, before).right_participant < 0.95
+
+
+def _with_second_points(scene: Scene, n: int, rng, offsets: tuple[float, float]) -> Scene:
+    """``n`` ghosts that move with a random marker, ``offsets`` metres from it (a
+    second point the cameras make of one marker), for 0.05-0.4 s of its fragment."""
+    cap = scene.capture
+    dense = cap.dense()
+    real = np.flatnonzero((scene.point_participant[cap.fragment_point] >= 0)
+                          & (cap.fragment_length >= 30))  # fmt: skip
+    extra = np.full((cap.n_frames, n, 3), np.nan)
+    for k, f in enumerate(rng.choice(real, n)):
+        a = int(cap.fragment_start[f]) + int(rng.integers(0, cap.fragment_length[f] - 6))
+        b = min(a + int(rng.integers(6, 48)), int(cap.fragment_stop[f]))
+        step = rng.normal(size=3)
+        step *= rng.uniform(*offsets) / np.linalg.norm(step)
+        extra[a:b, k] = dense[a:b, cap.fragment_point[f]] + step
+    both = np.concatenate((dense, extra), axis=1)
+    labels = [f"*{k}" for k in range(both.shape[1])]
+    ghost = -np.ones(n, np.int64)
+    return Scene(
+        Capture.from_dense(both, labels, cap.frame_rate, units="m"),
+        scene.lane,
+        np.concatenate((scene.point_participant, ghost)),
+        np.concatenate((scene.point_marker, ghost)),
+        scene.centres,
+    )
+
+
+@pytest.mark.parametrize("offsets", [(0.01, 0.04), (0.04, 0.1)])
+def test_ghosts_moving_with_a_marker_are_not_given_a_free_role(rng, offsets, monkeypatch):
+    """120 short ghosts each moving with one of 12 walkers' markers, 1-4 cm or
+    4-10 cm from it, 25 % loss. Seen with the marker, such a ghost fits the marker's
+    role, which is held: the naming's final pass gave it a free role on the body's
+    other side (an L 3 cm from R). A point closer to a named marker than half the R-N
+    distance is a second point on it, and a weak name whose distance to a
+    well-supported marker misfits their roles is a ghost beside it."""
+    from crowdmocap.labeling import naming
+
+    lane = CircleLane(2.0)
+    s, d = single_file(12, 20.0, rng=rng, speed=0.6)
+    scene = _with_second_points(make_scene(s, d, rng=rng, loss=0.25), 120, rng, offsets)
+    result = label_capture(scene.capture, lane, n_participants=12)
+    scores = score_scene(scene, result)
+    assert scores.right_participant >= 0.999
+    assert scores.right_name >= 0.99
+    none = lambda cap, frags, *args, **kwargs: np.zeros(frags.size, bool)  # noqa: E731
+    monkeypatch.setattr(naming, "duplicate_points", none)
+    monkeypatch.setattr(naming, "misfits_beside_markers", none)
+    before = score_scene(scene, label_capture(scene.capture, lane, n_participants=12))
+    assert before.ghosts_taken > 0.1
+    assert scores.ghosts_taken < (0.02 if offsets[1] <= 0.04 else 0.5 * before.ghosts_taken)
 
 
 def test_static_reflection_where_a_participant_stands_in_a_jam(rng):
