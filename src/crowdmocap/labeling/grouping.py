@@ -55,8 +55,10 @@ LEVEL_MIN_SHARE = 0.005
 LEVEL_BIN_M = 0.005
 #: The gap starts this far (m) above the shoulders' level ...
 LEVEL_MARGIN_M = 0.015
-#: ... but never higher than this (m).
+#: ... but never higher than this (m); the high edge as far below the head's level,
+#: and at least this far (m) above the low edge.
 LEVEL_MAX_LOW_M = 0.1
+LEVEL_MIN_GAP_M = 0.02
 #: Fewest sure pairs for a measure; with fewer the option's gap is kept.
 LEVEL_MIN_PAIRS = 20
 
@@ -390,9 +392,10 @@ def measured_height_gap(
     above them, the head's); the widest empty stretch between such levels separates
     the shoulders from the head. The gap's low edge is raised to
     :data:`LEVEL_MARGIN_M` above the highest shoulder level (at most
-    :data:`LEVEL_MAX_LOW_M`), its high edge kept 0.02 m above the low. With fewer
-    than :data:`LEVEL_MIN_PAIRS` sure pairs, or no shoulder level at 0, the option's
-    gap is kept.
+    :data:`LEVEL_MAX_LOW_M`), its high edge lowered to as far below the head's
+    lowest level (a head marker low on the head), and kept :data:`LEVEL_MIN_GAP_M`
+    above the low. With fewer than :data:`LEVEL_MIN_PAIRS` sure pairs, or no
+    shoulder level at 0, the option's gap is kept.
 
     Parameters
     ----------
@@ -432,10 +435,13 @@ def measured_height_gap(
     levels = dz[around >= max(LEVEL_MIN_COUNT, LEVEL_MIN_SHARE * n_sure)]
     if levels.size == 0 or levels[0] > low:
         return float(low), float(high)
-    widest = int(np.argmax(np.diff(levels))) if levels.size > 1 else 0
-    shoulders = float(levels[widest])
+    if levels.size < 2:
+        shoulders, head = float(levels[0]), np.inf
+    else:
+        widest = int(np.argmax(np.diff(levels)))
+        shoulders, head = float(levels[widest]), float(levels[widest + 1])
     low = min(max(low, shoulders + LEVEL_MARGIN_M), LEVEL_MAX_LOW_M)
-    return float(low), float(max(high, low + 0.02))
+    return float(low), float(max(min(high, head - LEVEL_MARGIN_M), low + LEVEL_MIN_GAP_M))
 
 
 def group_fragments(

@@ -196,7 +196,8 @@ def test_height_gap_follows_the_trials_shoulder_levels(rng):
     """Pairs sure to be one body at three levels: L-R (0-1 cm apart), N 5-6 cm above
     them, the head 0.2-0.25 m above. The gap starts 1.5 cm above the N level, stays
     the option's where the shoulders are level, ignores a few pairs in between (two
-    walkers abreast), pairs that are not rigid, and too few pairs; off, the option's."""
+    walkers abreast), pairs that are not rigid, and too few pairs; off, the option's.
+    A head level under the option's high edge lowers it to 1.5 cm below that level."""
     shoulders = rng.uniform(0.0, 0.01, 60).tolist()
     n_level = rng.uniform(0.05, 0.06, 60).tolist()
     head = rng.uniform(0.2, 0.25, 60).tolist()
@@ -215,3 +216,12 @@ def test_height_gap_follows_the_trials_shoulder_levels(rng):
     assert measured_height_gap(pairs, height, eligible, off) == (0.05, 0.12)
     raised = measured_height_gap(*_pairs_at_heights(shoulders + [0.095] * 60 + head), options)
     assert np.allclose(raised, (0.1, 0.12))
+    # A head marker low on the head, 9-11 cm above the shoulders: the high edge drops.
+    low_head = rng.uniform(0.09, 0.11, 60).tolist()
+    dropped = measured_height_gap(*_pairs_at_heights(shoulders + low_head), options)
+    assert np.allclose(dropped, (0.05, min(low_head) - 0.015))
+    # N 5-6 cm up and the head 14 cm up: both edges move.
+    both = measured_height_gap(*_pairs_at_heights(shoulders + n_level + [0.14] * 60), options)
+    assert np.allclose(both, (max(n_level) + 0.015, 0.12))
+    both = measured_height_gap(*_pairs_at_heights(shoulders + n_level + [0.125] * 60), options)
+    assert np.allclose(both, (max(n_level) + 0.015, 0.11))
