@@ -29,6 +29,7 @@ from crowdmocap.labeling.continuity import continuations, reappearances
 from crowdmocap.labeling.head_side import side_by_the_head
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.pair_distances import (
+    co_visible_distances,
     duplicate_points,
     misfits_beside_markers,
     rename_by_pair_distances,
@@ -1017,17 +1018,18 @@ def _name_participant(
                 )  # fmt: skip
                 # A name whose distance to a marker seen with it misfits their roles.
                 named_cost = np.take_along_axis(cost, np.maximum(marker, 0)[:, None], 1)[:, 0]
+                pairs = co_visible_distances(capture, frags)
                 marker = rename_by_pair_distances(
                     capture, frags, marker, template, w_inf, cost,
                     mismatch_m=PAIR_MISMATCH_M, match_m=PAIR_MATCH_M, interchangeable=(2, 3),
-                    fitting=(marker >= 0) & (named_cost < limit),
+                    fitting=(marker >= 0) & (named_cost < limit), pairs=pairs,
                 )  # fmt: skip
                 # Two points on one marker, or a ghost beside a marker that no role fits:
                 # the weaker is none of the body's.
-                twin = duplicate_points(capture, frags, marker, template, w_inf)
+                twin = duplicate_points(capture, frags, marker, template, w_inf, pairs=pairs)
                 twin |= misfits_beside_markers(
                     capture, frags, marker, template, w_inf,
-                    mismatch_m=PAIR_MISMATCH_M, interchangeable=(2, 3),
+                    mismatch_m=PAIR_MISMATCH_M, interchangeable=(2, 3), pairs=pairs,
                 )  # fmt: skip
                 twin &= ~keep_anyway  # the user's fragments stay
                 marker[twin] = -1

@@ -17,7 +17,11 @@ import numpy as np
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import FloatArray, IntArray
 
+#: What :func:`co_visible_distances` returns.
+Pairs = tuple[IntArray, IntArray, FloatArray, IntArray, FloatArray]
+
 __all__ = [
+    "Pairs",
     "co_visible_distances",
     "duplicate_points",
     "misfits_beside_markers",
@@ -99,6 +103,7 @@ def duplicate_points(
     support: FloatArray,
     *,
     share: float = DUPLICATE_SHARE,
+    pairs: Pairs | None = None,
 ) -> np.ndarray:
     """Named fragments seen beside another one of the body closer than two roles are.
 
@@ -125,6 +130,8 @@ def duplicate_points(
     share
         Share of the two closest roles' distance under which two fragments are one
         marker.
+    pairs
+        :func:`co_visible_distances` of ``frags``, if known.
 
     Returns
     -------
@@ -135,7 +142,7 @@ def duplicate_points(
     n_roles = template.shape[0]
     if n_roles < 2:
         return out
-    a, b, dist, _, _ = co_visible_distances(capture, frags)
+    a, b, dist, _, _ = pairs or co_visible_distances(capture, frags)
     between = np.linalg.norm(template[:, None, :] - template[None, :, :], axis=-1)
     closest = between[~np.eye(n_roles, dtype=bool)].min()
     twin = (marker[a] >= 0) & (marker[b] >= 0) & (dist < share * closest)
@@ -157,6 +164,7 @@ def misfits_beside_markers(
     min_common: int = 2,
     min_support: float = 24,
     interchangeable: tuple[int, int] | None = None,
+    pairs: Pairs | None = None,
 ) -> np.ndarray:
     """Weak names whose distance to a well-supported marker seen with them misfits.
 
@@ -177,6 +185,8 @@ def misfits_beside_markers(
         As :func:`rename_by_pair_distances`.
     interchangeable
         Two roles that the check does not tell apart (R and N).
+    pairs
+        :func:`co_visible_distances` of ``frags``, if known.
 
     Returns
     -------
@@ -184,7 +194,7 @@ def misfits_beside_markers(
         ``(k,)`` True for the weaker names of such pairs.
     """
     out = np.zeros(frags.size, dtype=bool)
-    a, b, dist, n_common, _ = co_visible_distances(capture, frags)
+    a, b, dist, n_common, _ = pairs or co_visible_distances(capture, frags)
     named = (marker[a] >= 0) & (marker[b] >= 0) & (n_common >= min_common)
     a, b, dist, n_common = a[named], b[named], dist[named], n_common[named]
     if a.size == 0:
@@ -245,6 +255,7 @@ def rename_by_pair_distances(
     rigid_m: float = 0.02,
     interchangeable: tuple[int, int] | None = None,
     fitting: np.ndarray | None = None,
+    pairs: Pairs | None = None,
 ) -> IntArray:
     """Rename fragments whose distance to a marker seen with them misfits their roles.
 
@@ -298,6 +309,8 @@ def rename_by_pair_distances(
         ``(k,)`` True where a fragment's name fits its offsets and height within the
         naming's misfit limit; such a name is kept when neither name of a pair has
         support apart from the pair. None: every name may be mended.
+    pairs
+        :func:`co_visible_distances` of ``frags``, if known.
 
     Returns
     -------
@@ -305,7 +318,7 @@ def rename_by_pair_distances(
         ``(k,)`` the roles, renamed where the distances say so.
     """
     marker = marker.copy()
-    a, b, dist, n_common, spread = co_visible_distances(capture, frags)
+    a, b, dist, n_common, spread = pairs or co_visible_distances(capture, frags)
     named = (marker[a] >= 0) & (marker[b] >= 0)
     a, b, n_common = a[named], b[named], n_common[named]
     dist, spread = dist[named], spread[named]
