@@ -33,6 +33,7 @@ from crowdmocap.labeling.pair_distances import (
     duplicate_points,
     misfits_beside_markers,
     rename_by_pair_distances,
+    second_points,
 )
 from crowdmocap.labeling.role_swaps import free_roles, swap_overlapping_chains
 
@@ -54,6 +55,10 @@ HEAD_SIDE_MISMATCH_M = 0.15
 #: 7-8 cm apart, the other pairs 0.29-0.44 m on the project's replays).
 PAIR_MISMATCH_M = 0.1
 PAIR_MATCH_M = 0.05
+#: Two fragments of a participant seen together closer than this (m) are one marker
+#: and a ghost moving with it (no two markers of a body are: R and N 6-9 cm apart);
+#: the shorter is left out of the naming.
+SECOND_POINT_M = 0.035
 #: The final pass gives a fragment a free role only at that role's level: within this
 #: (m) of the role's height in the participant's template (a head stands 0.2-0.35 m
 #: above the shoulders, N 1-3 cm above R).
@@ -549,6 +554,15 @@ def name_markers(
     by_p = assigned[np.argsort(participant[assigned], kind="stable")]
     bounds = np.searchsorted(participant[by_p], np.arange(n_p + 1))
     frags_of = [by_p[bounds[p] : bounds[p + 1]] for p in range(n_p)]
+    # Second points on one marker (a ghost moving with it a few centimetres away) stay
+    # out of the naming: named, they would pull the roles' templates (the user's stay).
+    for p, frags in enumerate(frags_of):
+        twin = second_points(
+            capture, frags, lengths[frags].astype(np.float64), max_distance_m=SECOND_POINT_M
+        )
+        twin &= ~keep_anyway[frags]
+        conflict[frags[twin]] = True
+        frags_of[p] = frags[~twin]
     profile = _lateral_profile(capture, table, frags_of, options)
     lateral = table.d - profile[_profile_bin(table.s_wrapped, table.period, profile)]
     chains = []

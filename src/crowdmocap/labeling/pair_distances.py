@@ -26,6 +26,7 @@ __all__ = [
     "duplicate_points",
     "misfits_beside_markers",
     "rename_by_pair_distances",
+    "second_points",
 ]
 
 #: Two named fragments seen together closer than this share of the two closest roles'
@@ -95,6 +96,55 @@ def co_visible_distances(
     return a.astype(np.int64), b.astype(np.int64), mean, n_common, high - low
 
 
+def second_points(
+    capture: Capture,
+    frags: IntArray,
+    support: FloatArray,
+    *,
+    max_distance_m: float,
+    candidates: np.ndarray | None = None,
+    pairs: Pairs | None = None,
+) -> np.ndarray:
+    """The weaker of every two fragments seen together closer than ``max_distance_m``.
+
+    A ghost moving with a marker a few centimetres from it (a second point the
+    cameras make of one marker) is seen with it all its life. Of two fragments
+    (both ``candidates``, default all) whose mean distance on their common frames is
+    under ``max_distance_m``, the one with less ``support`` (then the shorter) is
+    flagged.
+
+    Parameters
+    ----------
+    capture
+        The capture.
+    frags
+        ``(k,)`` one participant's fragments.
+    support
+        ``(k,)`` how much evidence each rests on.
+    max_distance_m
+        Closest two markers of one body may be.
+    candidates
+        ``(k,)`` fragments that may be judged.
+    pairs
+        :func:`co_visible_distances` of ``frags``, if known.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(k,)`` True for the second points.
+    """
+    out = np.zeros(frags.size, dtype=bool)
+    a, b, dist, _, _ = pairs or co_visible_distances(capture, frags)
+    twin = dist < max_distance_m
+    if candidates is not None:
+        twin &= candidates[a] & candidates[b]
+    a, b = a[twin], b[twin]
+    length = capture.fragment_length[frags]
+    b_weaker = (support[b] < support[a]) | ((support[b] == support[a]) & (length[b] < length[a]))
+    out[np.where(b_weaker, b, a)] = True
+    return out
+
+
 def duplicate_points(
     capture: Capture,
     frags: IntArray,
@@ -105,52 +155,39 @@ def duplicate_points(
     share: float = DUPLICATE_SHARE,
     pairs: Pairs | None = None,
 ) -> np.ndarray:
-    """Named fragments seen beside another one of the body closer than two roles are.
+    """Named fragments seen beside another named one closer than two roles are.
 
-    A ghost moving with a marker a few centimetres from it (a second point the
-    cameras make of one marker) is seen with it, so the naming gives it a free role.
     No two markers of a body are closer than the two closest roles of ``template``
-    (R and N); of two named fragments whose mean distance on their common frames is
-    under ``share`` times that, the one with less ``support`` (then the shorter) is
-    no marker of the body.
+    (R and N): :func:`second_points` with ``share`` times that distance, among the
+    named fragments.
 
     Parameters
     ----------
-    capture
-        The capture.
-    frags
-        ``(k,)`` the participant's fragments.
+    capture, frags, support, pairs
+        As :func:`second_points`.
     marker
         ``(k,)`` their roles (-1 for none).
     template
         ``(n_roles, 3)`` the participant's template (see
         :func:`rename_by_pair_distances`).
-    support
-        ``(k,)`` how much evidence each name rests on.
     share
         Share of the two closest roles' distance under which two fragments are one
         marker.
-    pairs
-        :func:`co_visible_distances` of ``frags``, if known.
 
     Returns
     -------
     numpy.ndarray
         ``(k,)`` True for the fragments that are a second point on a marker.
     """
-    out = np.zeros(frags.size, dtype=bool)
     n_roles = template.shape[0]
     if n_roles < 2:
-        return out
-    a, b, dist, _, _ = pairs or co_visible_distances(capture, frags)
+        return np.zeros(frags.size, dtype=bool)
     between = np.linalg.norm(template[:, None, :] - template[None, :, :], axis=-1)
-    closest = between[~np.eye(n_roles, dtype=bool)].min()
-    twin = (marker[a] >= 0) & (marker[b] >= 0) & (dist < share * closest)
-    a, b = a[twin], b[twin]
-    length = capture.fragment_length[frags]
-    b_weaker = (support[b] < support[a]) | ((support[b] == support[a]) & (length[b] < length[a]))
-    out[np.where(b_weaker, b, a)] = True
-    return out
+    closest = float(between[~np.eye(n_roles, dtype=bool)].min())
+    return second_points(
+        capture, frags, support, max_distance_m=share * closest, candidates=marker >= 0,
+        pairs=pairs,
+    )  # fmt: skip
 
 
 def misfits_beside_markers(

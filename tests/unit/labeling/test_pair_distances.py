@@ -15,6 +15,7 @@ from crowdmocap.labeling.pair_distances import (
     co_visible_distances,
     duplicate_points,
     rename_by_pair_distances,
+    second_points,
 )
 
 RATE = 120.0
@@ -151,3 +152,15 @@ def test_a_second_point_on_a_marker_is_no_marker_of_the_body():
     # Equal support: the shorter one goes.
     even = duplicate_points(cap, frags, np.array([R, N, L, L, H]), TEMPLATE, np.full(5, 9.0))
     assert even.tolist() == [False, False, True, False, False]
+
+
+def test_second_points_without_names():
+    """Before any naming: of two fragments seen together closer than the limit the
+    weaker goes, whatever their names; ``candidates`` limits who is judged."""
+    cap = _capture([(0, 200, (0, -0.2, 0)), (50, 80, (0, -0.2, 0.02)), (0, 200, (0, 0.2, 0))])
+    frags = np.arange(cap.n_fragments)
+    length = cap.fragment_length.astype(float)
+    assert second_points(cap, frags, length, max_distance_m=0.035).tolist() == [False, True, False]
+    assert not second_points(cap, frags, length, max_distance_m=0.01).any()
+    only = np.array([True, False, True])
+    assert not second_points(cap, frags, length, max_distance_m=0.035, candidates=only).any()

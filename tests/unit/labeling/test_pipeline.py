@@ -175,9 +175,10 @@ def test_ghosts_moving_with_a_marker_are_not_given_a_free_role(rng, offsets, mon
     """120 short ghosts each moving with one of 12 walkers' markers, 1-4 cm or
     4-10 cm from it, 25 % loss. Seen with the marker, such a ghost fits the marker's
     role, which is held: the naming's final pass gave it a free role on the body's
-    other side (an L 3 cm from R). A point closer to a named marker than half the R-N
-    distance is a second point on it, and a weak name whose distance to a
-    well-supported marker misfits their roles is a ghost beside it."""
+    other side (an L 3 cm from R). A point within 3.5 cm of another of the participant's
+    is kept out of the naming, one closer to a named marker than half the R-N distance
+    is a second point on it, and a weak name whose distance to a well-supported marker
+    misfits their roles is a ghost beside it."""
     from crowdmocap.labeling import naming
 
     lane = CircleLane(2.0)
@@ -190,6 +191,7 @@ def test_ghosts_moving_with_a_marker_are_not_given_a_free_role(rng, offsets, mon
     none = lambda cap, frags, *args, **kwargs: np.zeros(frags.size, bool)  # noqa: E731
     monkeypatch.setattr(naming, "duplicate_points", none)
     monkeypatch.setattr(naming, "misfits_beside_markers", none)
+    monkeypatch.setattr(naming, "SECOND_POINT_M", 0.0)
     before = score_scene(scene, label_capture(scene.capture, lane, n_participants=12))
     assert before.ghosts_taken > 0.1
     assert scores.ghosts_taken < (0.02 if offsets[1] <= 0.04 else 0.5 * before.ghosts_taken)
