@@ -178,7 +178,8 @@ def test_ghosts_moving_with_a_marker_are_not_given_a_free_role(rng, offsets, mon
     other side (an L 3 cm from R). A point within 3.5 cm of another of the participant's
     is kept out of the naming, one closer to a named marker than half the R-N distance
     is a second point on it, and a weak name whose distance to a well-supported marker
-    misfits their roles is a ghost beside it."""
+    misfits their roles is a ghost beside it (ghost samples taken when written: 21 %
+    without the rules either way, 0 % and 9 % with them)."""
     from crowdmocap.labeling import naming
 
     lane = CircleLane(2.0)
