@@ -42,12 +42,13 @@ class LabelingOptions:
         side by side whose shoulders differ by 6 cm were grouped through such pairs.
         Two fragments this far apart in mean height never share a group.
     group_height_gap_from_trial
-        Raise the gap's low edge above the shoulder level measured on the trial's
-        pairs sure to be one body
-        (:func:`~crowdmocap.labeling.grouping.measured_height_gap`): a marker set
-        whose ``N`` sits 4-6 cm above ``R`` kept 77-88 % of the samples with the
-        right participant with the fixed gap, 100 % with the measured one. The gap
-        used is reported as ``labeling.height_gap_m``.
+        Raise the gap's low edge above the shoulders' levels, and lower its high edge
+        below the head's, as measured on the trial's pairs sure to be one body
+        (:func:`~crowdmocap.labeling.grouping.measured_height_gap`): marker sets whose
+        ``N`` sits 4-6 cm above ``R``, or whose head marker sits 9-11 cm above the
+        shoulders, kept 68-88 % of the samples with the right participant with the
+        fixed gap, 100 % with the measured one. The gap used is reported as
+        ``labeling.height_gap_m``.
     group_head_span_m
         Grouping: largest mean 3-D distance between a head and a shoulder of one body
         (two fragments at least ``group_height_gap_m[1]`` apart in height). On three

@@ -134,7 +134,7 @@ def second_points(
         ``(k,)`` True for the second points.
     """
     out = np.zeros(frags.size, dtype=bool)
-    a, b, dist, _, _ = pairs or co_visible_distances(capture, frags)
+    a, b, dist, _, _ = pairs if pairs is not None else co_visible_distances(capture, frags)
     twin = dist < max_distance_m
     if candidates is not None:
         twin &= candidates[a] & candidates[b]
@@ -231,7 +231,7 @@ def misfits_beside_markers(
         ``(k,)`` True for the weaker names of such pairs.
     """
     out = np.zeros(frags.size, dtype=bool)
-    a, b, dist, n_common, _ = pairs or co_visible_distances(capture, frags)
+    a, b, dist, n_common, _ = pairs if pairs is not None else co_visible_distances(capture, frags)
     named = (marker[a] >= 0) & (marker[b] >= 0) & (n_common >= min_common)
     a, b, dist, n_common = a[named], b[named], dist[named], n_common[named]
     if a.size == 0:
@@ -355,7 +355,9 @@ def rename_by_pair_distances(
         ``(k,)`` the roles, renamed where the distances say so.
     """
     marker = marker.copy()
-    a, b, dist, n_common, spread = pairs or co_visible_distances(capture, frags)
+    a, b, dist, n_common, spread = (
+        pairs if pairs is not None else co_visible_distances(capture, frags)
+    )
     named = (marker[a] >= 0) & (marker[b] >= 0)
     a, b, n_common = a[named], b[named], n_common[named]
     dist, spread = dist[named], spread[named]
