@@ -304,13 +304,13 @@ def rename_by_pair_distances(
     (``cost``) of the other roles that no other fragment holds over its span and that
     fit (within ``match_m``) every named fragment seen with it; if none does, both
     keep their names (the weaker may be a ghost beside a marker, whose name must not
-    move the marker's). Two lone names with no support apart from each other, seen
-    together at a rigid distance, are mended when exactly one can be (see
-    ``min_common_alone``), except a name that ``fitting`` says fits its marker's place on
-    the body: a ghost beside a lone marker for a few frames, at the distance of two
-    roles, must not rename a marker whose name fits. Roles ``interchangeable`` (R and N,
-    7-8 cm apart) are taken for either: a misfit between them is no reason, nor is one
-    of them a remedy for the other.
+    move the marker's; :func:`misfits_beside_markers` then judges it). Two lone names
+    with no support apart from each other, seen together at a rigid distance, are
+    mended when exactly one can be (see ``min_common_alone``), except a name that
+    ``fitting`` says fits its marker's place on the body: a ghost beside a lone marker
+    for a few frames, at the distance of two roles, must not rename a marker whose
+    name fits. Roles ``interchangeable`` (R and N, 7-8 cm apart) are taken for either:
+    a misfit between them is no reason, nor is one of them a remedy for the other.
 
     Parameters
     ----------
