@@ -70,6 +70,7 @@ from crowdmocap.reconstruction.orientation import (
     rough_centre,
     shoulder_corrected,
     steady_walking_direction,
+    walk_filtered,
     walk_turn_share,
     walk_turned,
     walking_sign,
@@ -105,6 +106,11 @@ TRACK_PASSES = 2
 #: measure needs this many seconds of participant-frames, or the full one is taken.
 WALK_SHARE_MIN = 0.2
 WALK_SHARE_MIN_FRAMES_S = 10.0
+#: Window (s) of the velocity fit that gives the walking direction; the walk's turn
+#: filter (:func:`~crowdmocap.reconstruction.orientation.walk_filtered`) combines
+#: the walking directions of these windows (the gait's step, its sway, a turn).
+VELOCITY_WINDOW_S = 0.5
+WALK_FILTER_WINDOWS_S = (0.25, 0.5, 1.0)
 #: Lone runs (one marker seen) are compared with the across-lane level of the
 #: centre interpolated in time (:mod:`.lone_runs`), when this many seconds each side
 #: of the run hold enough frames with two markers or more (``LONE_REFERENCE_S``) ...
@@ -199,6 +205,10 @@ class EstimationReport:
         Default method: share of the walking direction's turn from the lane that the
         torsos follow, measured from the shoulders (0: they face along the lane;
         :func:`~crowdmocap.reconstruction.orientation.walk_turned`).
+    walk_turn_gain
+        Default method, where the turn is the filter of the walk's drifts fitted to
+        the shoulders (:func:`~crowdmocap.reconstruction.orientation.walk_filtered`):
+        the share of a steady drift it turns the torsos by (0 when not filtered).
     """
 
     method: str
@@ -209,6 +219,7 @@ class EstimationReport:
     marker_check: dict[str, int] | None = None
     twisted_frames: int = 0
     walk_turn_share: float = 0.0
+    walk_turn_gain: float = 0.0
 
     @property
     def used_mean_skeleton(self) -> tuple[str, ...]:
@@ -227,6 +238,7 @@ class EstimationReport:
             "marker_check": None if self.marker_check is None else dict(self.marker_check),
             "twisted_frames": self.twisted_frames,
             "walk_turn_share": self.walk_turn_share,
+            "walk_turn_gain": self.walk_turn_gain,
         }
 
 
@@ -282,21 +294,32 @@ def estimate_trajectories_with_report(
     rough = rough_centre(positions)
     sign = walking_sign(lane, rough)
     alpha = estimate_orientation(lane, rough, sign=sign, mode="lane")
-    walk_share = 0.0
+    walk_share = walk_gain = 0.0
     if (
         method == "default"
         and options.orientation == "lane"
         and options.walk_turn_share != 0
         and (options.walk_turn_share is not None or _may_follow_walk(marker_set, rough, alpha))
     ):
+        lane_alpha = alpha
+        (walk,) = _velocity_alphas(marker_set, lane, options, alpha, sign)
         alpha, walk_share = walk_turned(
             alpha,
-            _velocity_alpha(marker_set, lane, options, alpha, sign),
+            walk,
             positions,
             marker_set.markers,
             share=options.walk_turn_share,
             min_share=WALK_SHARE_MIN,
         )
+        if walk_share > 0 and options.walk_turn_share is None and options.walk_turn_filter:
+            # Centres implied in the turned frame walk more truly than the lane's.
+            walks = _velocity_alphas(
+                marker_set, lane, options, alpha, sign, windows_s=WALK_FILTER_WINDOWS_S
+            )
+            alpha, coefficients = walk_filtered(
+                lane_alpha, walks, positions, marker_set.markers, frame_rate=marker_set.frame_rate
+            )
+            walk_gain = float(coefficients.sum())
     # On an oval the fitted straights and the walked path can disagree near the ends
     # of the straights (raw20-oval-real); a circle's fit is well determined and the
     # correction would only add the noise of the shoulders.
@@ -321,7 +344,7 @@ def estimate_trajectories_with_report(
             alpha, positions, marker_set.markers, lane, rough, window_m=options.place_window_m
         )
     if options.orientation == "velocity":
-        alpha = _velocity_alpha(marker_set, lane, options, alpha, sign)
+        (alpha,) = _velocity_alphas(marker_set, lane, options, alpha, sign)
     checks: dict[str, int] = {}
     twisted = 0
     if method == "paper":
@@ -348,6 +371,7 @@ def estimate_trajectories_with_report(
         checks or None,
         twisted,
         walk_share,
+        walk_gain,
     )
     return trajectories, report
 
@@ -369,31 +393,38 @@ def _may_follow_walk(marker_set: MarkerSet, rough: FloatArray, alpha: FloatArray
     return share >= WALK_SHARE_MIN or n_frames < WALK_SHARE_MIN_FRAMES_S * marker_set.frame_rate
 
 
-def _velocity_alpha(
+def _velocity_alphas(
     marker_set: MarkerSet,
     lane: Lane,
     options: EstimationOptions,
-    alpha_lane: FloatArray,
+    alpha: FloatArray,
     sign: FloatArray,
-) -> FloatArray:
-    """Orientation from the velocity of skeleton-corrected centres.
+    *,
+    windows_s: tuple[float, ...] = (VELOCITY_WINDOW_S,),
+) -> tuple[FloatArray, ...]:
+    """Orientations from the velocity of skeleton-corrected centres, one per window (s).
 
     The mean of the visible markers jumps whenever a marker appears or disappears,
-    which ruins its velocity direction; so a first pass with the lane orientation
-    gives skeleton-corrected centres, whose velocity gives the orientation.
+    which ruins its velocity direction; so a first pass with the orientation
+    ``alpha`` (the lane's, or one turned with the walk) gives skeleton-corrected
+    centres, whose velocity fitted over each of ``windows_s`` gives an orientation.
     """
     positions, visible = marker_set.positions, marker_set.visible
-    skeleton = _skeleton_pairs(positions, alpha_lane, marker_set.markers)
-    centres = positions - rotate_z(alpha_lane[..., None], skeleton.offsets[None])
+    skeleton = _skeleton_pairs(positions, alpha, marker_set.markers)
+    centres = positions - rotate_z(alpha[..., None], skeleton.offsets[None])
     horizontal, vertical = subset_weights(centres, visible)
     centre = combine_centres(centres, visible, horizontal, vertical)
-    return estimate_orientation(
-        lane,
-        centre,
-        sign=sign,
-        mode="velocity",
-        frame_rate=marker_set.frame_rate,
-        stop_speed=options.stop_speed,
+    return tuple(
+        estimate_orientation(
+            lane,
+            centre,
+            sign=sign,
+            mode="velocity",
+            frame_rate=marker_set.frame_rate,
+            stop_speed=options.stop_speed,
+            window_s=window,
+        )
+        for window in windows_s
     )
 
 

@@ -75,6 +75,12 @@ class EstimationOptions:
         (:func:`~crowdmocap.reconstruction.orientation.walk_turned`; below 0.2 it
         is taken as 0, torsos facing along the lane); 0 turns it off; 1 has every
         torso face where its owner walks.
+    walk_turn_filter
+        Default method, with ``walk_turn_share`` measured (None) and found: the turn
+        is then the linear filter of the walk's drifts, over several windows and
+        delays, that best predicts the shoulders
+        (:func:`~crowdmocap.reconstruction.orientation.walk_filtered`); False keeps
+        the one measured share.
     shoulder_window_s
         Default method with ``"lane"`` orientation on an oval lane: the lane direction
         is turned by the heading measured from the shoulders (``L``, ``R``), averaged
@@ -144,6 +150,7 @@ class EstimationOptions:
     max_acceleration: float = 0.5
     stop_speed: float = 0.1
     walk_turn_share: float | None = None
+    walk_turn_filter: bool = True
     shoulder_window_s: float = 2.0
     place_window_m: float = 1.75
     twist_threshold_deg: float = 12.0

@@ -30,10 +30,16 @@ __all__ = [
     "rough_centre",
     "shoulder_corrected",
     "steady_walking_direction",
+    "walk_filtered",
     "walk_turn_share",
     "walk_turned",
     "walking_sign",
 ]
+
+#: :func:`walk_filtered`: lags (s) of the drifts, and the ridge (per participant-frame,
+#: radians squared) that keeps the coefficients of nearly equal drifts apart.
+WALK_FILTER_LAGS_S: tuple[float, ...] = (-0.5, -0.25, 0.0, 0.25, 0.5)
+WALK_FILTER_RIDGE = 1e-3
 
 
 def rotate_z(alpha: FloatArray, vectors: FloatArray) -> FloatArray:
@@ -439,9 +445,19 @@ def walk_turn_share(
 
 
 def _drift(alpha: FloatArray, alpha_walk: FloatArray, max_drift: float) -> FloatArray:
-    """Turn of the walking direction from ``alpha``; 0 where unknown or beyond ``max_drift``."""
+    """Turn of the walking direction from ``alpha``, as far as a torso may follow it.
+
+    Up to ``max_drift`` the turn itself; beyond, ``max_drift`` (with the turn's sign)
+    fading to nothing at 1.5 times ``max_drift`` (a step back, a lone marker's implied
+    centre turning with its torso); 0 where unknown. Continuous: a walker in a jam
+    shuffling sideways at 55-75 degrees from the lane turned the orientation on and
+    off by 50 degrees between two frames while cut off at ``max_drift``, and the marker
+    check then dropped the walker's own markers as a jump.
+    """
     drift = np.angle(np.exp(1j * (alpha_walk - alpha)))
-    return np.where(np.abs(drift) <= max_drift, drift, 0.0)  # NaN compares False
+    fade = np.clip((1.5 * max_drift - np.abs(drift)) / (0.5 * max_drift), 0.0, 1.0)
+    held = np.clip(drift, -max_drift, max_drift) * fade
+    return np.where(np.isfinite(held), held, 0.0)
 
 
 def walk_turned(
@@ -491,3 +507,98 @@ def walk_turned(
         if share < min_share:
             return alpha, 0.0
     return np.asarray(alpha + share * _drift(alpha, alpha_walk, max_drift)), float(share)
+
+
+def walk_filtered(
+    alpha: FloatArray,
+    alpha_walks: tuple[FloatArray, ...],
+    positions: FloatArray,
+    markers: tuple[str, ...],
+    *,
+    frame_rate: float,
+    lags_s: tuple[float, ...] = WALK_FILTER_LAGS_S,
+    ridge: float = WALK_FILTER_RIDGE,
+    max_drift: float = np.radians(60.0),
+) -> tuple[FloatArray, FloatArray]:
+    """Turn the lane orientation by the filter of the walk's drifts that the shoulders show.
+
+    :func:`walk_turned` turns ``alpha`` by one share of one walking direction's drift.
+    A torso neither turns at once with the walk nor with a drift measured over one
+    window: how far it follows, and with what delay, is the trial's own (the walking
+    direction of a slow walker swings with each step's sway, which a torso does not
+    follow). Here the drifts of several walking directions (``alpha_walks``, e.g.
+    velocities fitted over different windows), each taken at every lag of
+    ``lags_s``, are combined linearly; the coefficients are the least-squares fit
+    (with ``ridge`` per frame) of the heading the shoulders show, less each
+    participant's median, wherever both ``L`` and ``R`` are seen. Every frame is then
+    turned by the filtered drift, above all where a single marker is seen.
+
+    Parameters
+    ----------
+    alpha
+        ``(n_frames, n_participants)`` lane orientation in radians.
+    alpha_walks
+        Walking directions, each ``(n_frames, n_participants)`` radians (NaN unknown).
+    positions
+        ``(n_frames, n_participants, n_markers, 3)`` metres, NaN where missing.
+    markers
+        Marker names; without both ``"L"`` and ``"R"`` nothing is turned.
+    frame_rate
+        Frames per second (for ``lags_s``).
+    lags_s
+        Delays (s) at which each drift is taken; positive: earlier drift.
+    ridge
+        Ridge added per shoulder frame to the normal equations (radians squared).
+    max_drift
+        See :func:`walk_turned`.
+
+    Returns
+    -------
+    alpha
+        ``(n_frames, n_participants)`` radians (the input itself when nothing measures
+        the filter).
+    coefficients
+        ``(len(alpha_walks), len(lags_s))``; their sum is the share of a steady
+        drift that the torsos follow.
+    """
+    shape = (len(alpha_walks), len(lags_s))
+    if "L" not in markers or "R" not in markers or not alpha_walks:
+        return alpha, np.zeros(shape)
+    drifts = [_drift(alpha, walk, max_drift) for walk in alpha_walks]
+    lags = [round(lag * frame_rate) for lag in lags_s]
+    turn = np.angle(np.exp(1j * (_shoulder_heading(positions, markers) - alpha)))
+    seen = np.isfinite(turn)
+    if not seen.any():
+        return alpha, np.zeros(shape)
+    turn = _less_own_turn(turn, seen)
+    k = shape[0] * shape[1]
+    normal = np.zeros((k, k))
+    target = np.zeros(k)
+    # One participant at a time: the lagged drifts of one walker are small.
+    for p in np.flatnonzero(seen.any(axis=0)).tolist():
+        x = _lagged(drifts, p, lags)[seen[:, p]]
+        normal += x.T @ x
+        target += x.T @ turn[seen[:, p], p]
+    normal += ridge * int(seen.sum()) * np.eye(k)
+    coefficients = np.asarray(np.linalg.solve(normal, target), dtype=np.float64)
+    out = np.array(alpha, dtype=np.float64, copy=True)
+    for p in range(alpha.shape[1]):
+        out[:, p] += _lagged(drifts, p, lags) @ coefficients
+    return out, coefficients.reshape(shape)
+
+
+def _lagged(drifts: list[FloatArray], p: int, lags: list[int]) -> FloatArray:
+    """Participant ``p``'s drifts, each delayed by every lag (frames).
+
+    ``(n_frames, len(drifts) * len(lags))``; 0 beyond the trial's ends.
+    """
+    n = drifts[0].shape[0]
+    columns = np.zeros((n, len(drifts) * len(lags)))
+    for i, drift in enumerate(drifts):
+        for j, lag in enumerate(lags):
+            column = columns[:, i * len(lags) + j]
+            if lag >= 0:
+                column[lag:] = drift[: n - lag, p]
+            else:
+                column[:lag] = drift[-lag:, p]
+    return columns

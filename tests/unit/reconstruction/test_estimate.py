@@ -197,22 +197,38 @@ def _walk_facing_markers():
 def test_torsos_turning_with_their_walk_are_followed():
     """Torsos that turn with their drift across the lane: the shoulders show it, and the
     orientation follows the walk, most of all where one marker alone is seen (its offset
-    from the centre turns with the torso)."""
+    from the centre turns with the torso). The filter of the drifts over several
+    windows and lags finds that the simulator's torsos follow all of their walk (its
+    direction averaged over 0.5 s), which the one share of one window's drift hides."""
     markers, trial = _walk_facing_markers()
     traj, report = estimate_trajectories_with_report(markers, trial.lane)
+    one_share, one_report = estimate_trajectories_with_report(
+        markers, trial.lane, options=EstimationOptions(walk_turn_filter=False)
+    )
     plain = estimate_trajectories(
         markers, trial.lane, options=EstimationOptions(walk_turn_share=0.0)
     )
     assert report.walk_turn_share > 0.3
     assert report.to_dict()["walk_turn_share"] == report.walk_turn_share
+    assert report.walk_turn_gain == pytest.approx(1.0, abs=0.2)  # 1.04 when written
+    assert report.to_dict()["walk_turn_gain"] == report.walk_turn_gain
+    assert (one_report.walk_turn_share, one_report.walk_turn_gain) == (
+        report.walk_turn_share,
+        0.0,
+    )
     truth = trial.trajectories.positions
     lone = markers.visible.sum(axis=2) == 1
     assert lone.sum() > 1000
-    followed = horizontal_error(truth, traj.positions)[lone].mean()
+    filtered = horizontal_error(truth, traj.positions)[lone].mean()
+    followed = horizontal_error(truth, one_share.positions)[lone].mean()
     along_lane = horizontal_error(truth, plain.positions)[lone].mean()
     assert followed < 0.9 * along_lane  # 18.7 against 22.7 mm when written
+    assert filtered < 0.85 * followed  # 13.8 mm when written
     everywhere = horizontal_error(truth, traj.positions).mean()
-    assert everywhere < horizontal_error(truth, plain.positions).mean()
+    assert everywhere < horizontal_error(truth, one_share.positions).mean()
+    assert horizontal_error(truth, one_share.positions).mean() < (
+        horizontal_error(truth, plain.positions).mean()
+    )
 
 
 @pytest.mark.parametrize(

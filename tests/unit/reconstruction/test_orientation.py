@@ -12,10 +12,12 @@ from crowdmocap.errors import ConfigError
 from crowdmocap.geometry.lane import OvalLane
 from crowdmocap.reconstruction import EstimationOptions
 from crowdmocap.reconstruction.orientation import (
+    _drift,
     estimate_orientation,
     place_corrected,
     rough_centre,
     steady_walking_direction,
+    walk_filtered,
     walk_turn_share,
     walk_turned,
 )
@@ -84,12 +86,18 @@ def test_place_window_option_is_validated():
 
 
 def _drifting(
-    rng, *, follow: float, n_people: int = 8, n_frames: int = 3000, seen_share: float = 0.5
+    rng,
+    *,
+    follow: float,
+    n_people: int = 8,
+    n_frames: int = 3000,
+    seen_share: float = 0.5,
+    delay: int = 0,
 ):
     """Walkers at 1 m/s weaving across the lane (0.15 m at 0.2 Hz, ~11 degrees of
     drift); their shoulders face the lane direction turned by ``follow`` times the
-    drift, plus their own heading offset and a gait yaw of 4 degrees. Each frame shows
-    both shoulders with probability ``seen_share``."""
+    drift (of ``delay`` frames before), plus their own heading offset and a gait yaw
+    of 4 degrees. Each frame shows both shoulders with probability ``seen_share``."""
     t = np.arange(n_frames) / 100.0
     s = (rng.uniform(0, LANE.length, n_people)[None, :] + 1.0 * t[:, None]) % LANE.length
     phase = rng.uniform(0, 2 * np.pi, n_people)[None, :]
@@ -103,9 +111,10 @@ def _drifting(
     drift = np.angle(np.exp(1j * (walk - alpha)))
     own = np.radians(rng.normal(0.0, 3.0, n_people))
     gait = np.radians(4.0) * np.sin(2 * np.pi * 0.9 * t[:, None] + phase)
-    heading = alpha + follow * drift + own[None, :] + gait
+    followed = np.concatenate((np.repeat(drift[:1], delay, axis=0), drift[: n_frames - delay]))
+    heading = alpha + follow * followed + own[None, :] + gait
     positions = _shoulders(rng, xy, heading, seen_share)
-    return alpha, walk, positions, drift
+    return alpha, walk, positions, followed
 
 
 @pytest.mark.parametrize("follow", [0.6, 1.0])
@@ -148,6 +157,41 @@ def test_drift_beyond_the_limit_turns_nothing(rng):
     assert share == pytest.approx(1.0, abs=0.05)
     assert np.array_equal(out[100:200, 0], alpha[100:200, 0])
     assert np.array_equal(out[300:320, 1], alpha[300:320, 1])
+
+
+def test_the_turn_fades_beyond_the_limit_without_a_jump():
+    """A drift growing past the limit turns the torso as far as the limit, then less,
+    to nothing at 1.5 times it: no frame-to-frame jump for the marker check to see."""
+    drift = np.radians(np.linspace(0.0, 120.0, 1201))[:, None]
+    alpha = np.zeros_like(drift)
+    turn = _drift(alpha, alpha + drift, np.radians(60.0))
+    assert np.abs(np.diff(turn, axis=0)).max() < np.radians(0.5)
+    below = drift <= np.radians(60.0)
+    assert np.allclose(turn[below], drift[below])
+    assert np.allclose(turn[drift >= np.radians(90.0)], 0.0)
+    assert np.allclose(_drift(alpha, alpha - drift, np.radians(60.0)), -turn)
+
+
+def test_a_delayed_turn_is_followed_by_the_filter_not_by_one_share(rng):
+    """Torsos that follow the drift a quarter of a second late: one share of the
+    drift cannot say so (it misses by the change over the delay), the filter of the
+    drifts at several lags fits it; it turns nothing without both shoulders."""
+    alpha, walk, positions, followed = _drifting(rng, follow=1.0, delay=25)
+    one, _ = walk_turned(alpha, walk, positions, MARKERS)
+    out, coefficients = walk_filtered(alpha, (walk,), positions, MARKERS, frame_rate=100.0)
+    assert coefficients.shape == (1, 5)
+    assert coefficients.sum() == pytest.approx(1.0, abs=0.05)
+    inner = slice(100, -100)  # a window and a lag from the trial's ends
+    filtered = np.degrees(np.abs(out - alpha - followed)[inner])
+    plain = np.degrees(np.abs(one - alpha - followed)[inner])
+    # The delay: up to 11 degrees x 2 sin(pi 0.2 x 0.25 s) = 3.4 degrees, and the gait.
+    assert plain.mean() > 1.5
+    assert plain.max() > 3.0
+    assert filtered.mean() < 0.3  # 0.15 when written
+    assert filtered.max() < 1.5
+    same, zeros = walk_filtered(alpha, (walk,), positions[:, :, :1], ("H",), frame_rate=100.0)
+    assert same is alpha
+    assert not zeros.any()
 
 
 def test_walk_turn_share_option_is_validated():
