@@ -12,6 +12,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from crowdmocap.data import Capture
 from crowdmocap.labeling._tables import (
@@ -494,6 +495,47 @@ def assign_fragments(
     )
 
 
+#: :func:`absorb_leftovers`: a leftover body goes to the one participant seen on at most
+#: this share of its frames (the others more), see ``_sole_free``.
+SOLE_MAX_OVERLAP = 0.3
+
+
+def _sole_free(
+    overlap: FloatArray,
+    cost: FloatArray,
+    together: FloatArray,
+    groups: IntArray,
+    tracks: GroupTracks,
+    bodies: NDArray[np.bool_] | None,
+    max_overlap: float,
+    near_m: float,
+    min_frames: int,
+    max_cost_m: float,
+) -> int:
+    """The one participant a leftover body must be, or -1 (see :func:`absorb_leftovers`).
+
+    ``overlap``: share of the leftover's frames each participant is seen on; ``cost``:
+    mean distance along the lane of its centre from theirs; ``together``: the same
+    over the frames both are seen (within ``near_m``: the same body). A leftover that
+    shows a body for ``min_frames`` frames or more while every participant but one is
+    seen, none beside it, is that one, however far its guessed centre has drifted (up
+    to ``max_cost_m``): nobody else is free, and a ghost shows no body.
+    """
+    if bodies is None or not bodies[groups].any():
+        return -1
+    if int((tracks.stop[groups] - tracks.start[groups]).sum()) < min_frames:
+        return -1
+    free = overlap <= SOLE_MAX_OVERLAP
+    if free.sum() != 1:
+        return -1
+    p = int(np.flatnonzero(free)[0])
+    # Beside one of the others seen meanwhile, it is a part of that body.
+    beside = ~free & (overlap > 0) & (together < near_m)
+    if beside.any() or not cost[p] < max_cost_m:
+        return -1
+    return p
+
+
 def absorb_leftovers(
     tracks: GroupTracks,
     members: list[IntArray],
@@ -504,6 +546,9 @@ def absorb_leftovers(
     *,
     max_cost_m: float = 0.4,
     max_overlap: float = 0.1,
+    bodies: NDArray[np.bool_] | None = None,
+    sole_min_s: float = 2.0,
+    sole_max_cost_m: float = 2.0,
 ) -> tuple[list[IntArray], list[tuple[int, int, float, float, IntArray]]]:
     """Give chains left over (more chains than participants) to a participant.
 
@@ -514,11 +559,35 @@ def absorb_leftovers(
     chain, while the walker's groups alone do not (an independent real oval: 1,880
     samples of one walker lost so).
 
+    With ``bodies`` (the participants' number given), a leftover that shows a body
+    for ``sole_min_s`` or more goes to the one participant seen on at most
+    :data:`SOLE_MAX_OVERLAP` of its frames when every other participant is seen on
+    more and none of them beside it, if its centre guessed along the flow is within
+    ``sole_max_cost_m``: nobody else is free to be it. A walker hidden while standing
+    in a jam and seen again walking drifts from the guess by a metre in a few
+    seconds (a walk-facing replay of the real oval: 12 s of one walker, 1.4 % of the
+    samples, left to nobody).
+
+    Parameters
+    ----------
+    tracks, members, leftovers, flow, frame_rate, n_frames
+        The group tracks, each participant's groups, the leftover chains' groups,
+        the crowd's flow, frames per second, frames of the trial.
+    max_cost_m
+        Largest mean distance along the lane (m) from a participant's centre.
+    max_overlap
+        Largest share of a leftover's frames its participant may be seen on.
+    bodies
+        ``(n_groups,)`` groups showing several markers at once, or None.
+    sole_min_s, sole_max_cost_m
+        See above (s, m).
+
     Returns
     -------
     members, merges
         Updated track lists, and ``(leftover index, participant, cost, runner_up,
-        groups)`` of each chain or group absorbed.
+        groups)`` of each chain or group absorbed (``runner_up`` inf for a sole
+        free participant's).
     """
     members = list(members)
     ptracks = build_participant_tracks(tracks, members, flow, frame_rate, n_frames)
@@ -553,12 +622,22 @@ def absorb_leftovers(
         finite = np.isfinite(diff)
         count = finite.sum(axis=0)
         cost = np.where(finite, diff, 0.0).sum(axis=0) / np.maximum(count, 1)
-        cost = np.where(count > 0, cost, np.inf)
-        cost = np.where((overlap <= max_overlap) & np.isfinite(cost), cost, np.inf)
+        reach = np.where(count > 0, cost, np.inf)
+        seen_both = finite & ptracks.measured[frames]
+        together = np.where(seen_both, diff, 0.0).sum(axis=0) / np.maximum(
+            seen_both.sum(axis=0), 1
+        )
+        cost = np.where((overlap <= max_overlap) & np.isfinite(reach), reach, np.inf)
         order = np.argsort(cost)
         best = int(order[0])
         runner = float(cost[order[1]]) if cost.size > 1 else np.inf
-        if not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
+        sole = _sole_free(
+            overlap, reach, together, groups, tracks, bodies, max_overlap, max_cost_m,
+            round(sole_min_s * frame_rate), sole_max_cost_m,
+        )  # fmt: skip
+        if sole >= 0 and not (cost[best] < max_cost_m and cost[best] < 0.6 * runner):
+            best, runner = sole, np.inf
+        elif not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
             if groups.size > 1:  # its groups, one by one
                 queue.extend((k, groups[i : i + 1]) for i in range(groups.size))
             continue

@@ -293,7 +293,10 @@ def label_capture(
     rest = np.setdiff1d(np.arange(linking.n_chains), chosen)
     rest = rest[np.argsort(-chain_samples[rest], kind="stable")]
     leftovers = [np.flatnonzero(chain == c) for c in rest.tolist()]
-    members, absorbed = absorb_leftovers(tracks, members, leftovers, flow, rate, cap.n_frames)
+    members, absorbed = absorb_leftovers(
+        tracks, members, leftovers, flow, rate, cap.n_frames,
+        bodies=is_multi if n_participants is not None else None,
+    )  # fmt: skip
     ptracks = build_participant_tracks(tracks, members, flow, rate, cap.n_frames)
     # Participant order: along the lane on the frame where most are measured.
     n_found = len(members)

@@ -307,6 +307,54 @@ def test_a_leftover_chain_no_one_takes_whole_is_given_group_by_group():
     assert [(k, p, g.tolist()) for k, p, _, _, g in merges] == [(0, 0, [1])]
 
 
+def _hidden_walker_comes_back(beside_a: bool):
+    """Walkers A and B walk at 0.5 m/s throughout; C walks with them for 2 s, is hidden
+    and stands for 2 s, and walks on seen from 4 to 7 s (group 3): C's centre carried
+    along the flow meanwhile is 1 m ahead of it. With ``beside_a``, group 3 is instead
+    a second group of A's body, 5 cm from it."""
+    n = 840
+    t = np.arange(n) / 120
+    s_c = 3.0 + 0.5 * np.minimum(t, 2.0) + 0.5 * np.maximum(t - 4.0, 0.0)
+    dense = np.full((n, 4, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(1.0 + 0.5 * t, np.zeros(n))
+    dense[:, 1, :2] = LANE.from_lane(6.0 + 0.5 * t, np.zeros(n))
+    dense[:240, 2, :2] = LANE.from_lane(s_c[:240], np.zeros(240))
+    late = (1.05 + 0.5 * t[480:]) if beside_a else s_c[480:]
+    dense[480:, 3, :2] = LANE.from_lane(late, np.zeros(n - 480))
+    dense[..., 2] = 1.4
+    cap = Capture.from_dense(dense, [f"*{k}" for k in range(4)], 120.0, units="m")
+    table = SampleTable.build(cap, LANE)
+    tracks = build_group_tracks(cap, table, np.arange(4), 4)
+    flow = build_flow_field(table, np.arange(table.frame.size), 120.0, n)
+    members = [np.array([0]), np.array([1]), np.array([2])]
+    return tracks, members, flow, n
+
+
+@pytest.mark.parametrize("beside_a", [False, True])
+def test_a_leftover_body_goes_to_the_one_walker_free_to_be_it(beside_a):
+    """C's later body, 1 m from where C's centre is guessed, is too far for C to take
+    it by distance; but with the participants' number given, every other walker is
+    seen while it is, so it can only be C. A second group of A's body, seen beside A,
+    is no one else's: it stays left over. Without the groups' bodies (the number of
+    participants estimated) nothing changes."""
+    tracks, members, flow, n = _hidden_walker_comes_back(beside_a)
+    bodies = np.ones(4, dtype=bool)
+    _, merged = absorb_leftovers(tracks, members, [np.array([3])], flow, 120.0, n)
+    assert merged == []
+    out, merged = absorb_leftovers(tracks, members, [np.array([3])], flow, 120.0, n, bodies=bodies)
+    if beside_a:
+        assert merged == []
+    else:
+        assert [(k, p) for k, p, _, _, _ in merged] == [(0, 2)]
+        assert merged[0][2] > 0.4  # further than a leftover is taken by distance
+        assert sorted(out[2].tolist()) == [2, 3]
+    lone_marker = np.zeros(4, dtype=bool)  # no body: a ghost may linger so
+    _, merged = absorb_leftovers(
+        tracks, members, [np.array([3])], flow, 120.0, n, bodies=lone_marker
+    )
+    assert merged == []
+
+
 def test_a_stray_group_in_a_chain_does_not_drag_the_centre():
     """A walker's four markers form group 0 over 5 s. Its chain also holds, for 0.7 s,
     a lone marker of the neighbour 0.9 m ahead (group 1, linked into the chain by
