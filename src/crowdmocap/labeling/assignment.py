@@ -559,11 +559,13 @@ def absorb_leftovers(
     chain, while the walker's groups alone do not (an independent real oval: 1,880
     samples of one walker lost so).
 
-    With ``bodies`` (the participants' number given), a leftover that shows a body
-    for ``sole_min_s`` or more goes to the one participant seen on at most
-    :data:`SOLE_MAX_OVERLAP` of its frames when every other participant is seen on
-    more and none of them beside it, if its centre guessed along the flow is within
-    ``sole_max_cost_m``: nobody else is free to be it. A walker hidden while standing
+    With ``bodies`` (the participants' number given), a leftover group that no one
+    takes so and that shows a body for ``sole_min_s`` or more goes to the one
+    participant seen on at most :data:`SOLE_MAX_OVERLAP` of its frames when every
+    other participant is seen on more and none of them beside it, if its centre
+    guessed along the flow is within ``sole_max_cost_m``: nobody else is free to be
+    it. (A chain is never placed so whole: a walker's first seconds linked to a
+    lingering ghost would go with the ghost.) A walker hidden while standing
     in a jam and seen again walking drifts from the guess by a metre in a few
     seconds (a walk-facing replay of the real oval: 12 s of one walker, 1.4 % of the
     samples, left to nobody).
@@ -631,16 +633,18 @@ def absorb_leftovers(
         order = np.argsort(cost)
         best = int(order[0])
         runner = float(cost[order[1]]) if cost.size > 1 else np.inf
-        sole = _sole_free(
-            overlap, reach, together, groups, tracks, bodies, max_overlap, max_cost_m,
-            round(sole_min_s * frame_rate), sole_max_cost_m,
-        )  # fmt: skip
-        if sole >= 0 and not (cost[best] < max_cost_m and cost[best] < 0.6 * runner):
-            best, runner = sole, np.inf
-        elif not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
+        if not cost[best] < max_cost_m or not cost[best] < 0.6 * runner:
             if groups.size > 1:  # its groups, one by one
                 queue.extend((k, groups[i : i + 1]) for i in range(groups.size))
-            continue
+                continue
+            # One group no one takes by distance: whom the number leaves free.
+            best = _sole_free(
+                overlap, reach, together, groups, tracks, bodies, max_overlap, max_cost_m,
+                round(sole_min_s * frame_rate), sole_max_cost_m,
+            )  # fmt: skip
+            if best < 0:
+                continue
+            runner = np.inf
         members[best] = np.concatenate((members[best], groups))
         for g in groups.tolist():
             ptracks.measured[int(tracks.start[g]) : int(tracks.stop[g]), best] = True
