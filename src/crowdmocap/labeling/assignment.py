@@ -320,6 +320,11 @@ def rigid_with_companions(
     return out
 
 
+#: :func:`assign_fragments`: a fragment that moves along the lane by more than this
+#: times its participant's travel does not stay put while the participant moves on.
+STANDING_OWN_RATIO = 1.2
+
+
 def assign_fragments(
     capture: Capture,
     table: SampleTable,
@@ -404,6 +409,12 @@ def assign_fragments(
                 ptracks.measured[table.frame[rows], who], local
             )
     still = np.zeros(n_frag, dtype=bool)
+    # How far each fragment itself moves along the lane, first sample to last.
+    own_along = np.abs(
+        circular_difference(
+            table.s_wrapped[offset[1:] - 1], table.s_wrapped[offset[:-1]], ptracks.period
+        )
+    )
     for j in range(n_col):
         # Along the lane or along the walking direction, whichever moved less (a body
         # turning with its walk moves its shoulders along the lane).
@@ -428,6 +439,9 @@ def assign_fragments(
         # gets ahead of the centre guessed along the flow is no point left behind: the
         # walker went faster than the guess.
         stays &= seen[:, j] | ((lane_end - lane_start) * travel <= 0)
+        # A point that itself moves further than the walker creeps is no point
+        # standing: the shoulder of a torso turning in a jam swings along the lane.
+        stays &= own_along < STANDING_OWN_RATIO * moved
         # Where the participant is not seen at all meanwhile, its centre is a guess
         # along the crowd's flow: how a fragment moves against it says nothing.
         drift[:, j] = np.where(stays, np.inf, np.where(seen[:, j], shift, 0.0))

@@ -59,6 +59,28 @@ def test_standing_walker_keeps_its_still_marker():
     assert result.participant[0] == 0
 
 
+def test_a_shoulder_swinging_along_the_lane_of_a_creeping_walker_is_its_own():
+    """A walker creeps at 5 cm/s in a jam while its torso turns 30 degrees in 0.4 s:
+    its left shoulder, seen alone, swings 0.1 m along the lane against a centre that
+    moves 2 cm, as a point the walker passes would. But the shoulder itself moves 0.12 m
+    (a point left behind stays put): the walker keeps it. (A static ghost beside a
+    walker that moves on is still nobody's: the test above.)"""
+    n = 48
+    t = np.arange(n) / 120
+    centre = 1.0 + 0.05 * t
+    phi = np.radians(np.linspace(0.0, 30.0, n))
+    dense = np.full((n, 1, 3), np.nan)
+    dense[:, 0, :2] = LANE.from_lane(centre + 0.2 * np.sin(phi), 0.2 * np.cos(phi))
+    dense[..., 2] = 1.4
+    cap = Capture.from_dense(dense, ["*0"], 120.0, units="m")
+    ptracks = ParticipantTracks(
+        centre[:, None], np.zeros((n, 1)), np.ones((n, 1), bool), LANE.length
+    )
+    table = SampleTable.build(cap, LANE)
+    result = assign_fragments(cap, table, ptracks, LabelingOptions())
+    assert result.participant.tolist() == [0]
+
+
 def test_assignment_does_not_depend_on_the_chunk_size(rng):
     """Fragments processed in chunks of any size give the same costs (exact)."""
     n_frames, n_people = 600, 5
