@@ -28,7 +28,7 @@ from crowdmocap.labeling._tables import FloatArray, IntArray, circular_differenc
 from crowdmocap.labeling.continuity import continuation_pairs
 from crowdmocap.labeling.extensions import TrackExtensions
 from crowdmocap.labeling.options import LabelingOptions
-from crowdmocap.labeling.stature import height_penalty
+from crowdmocap.labeling.stature import height_penalty, level_penalty
 from crowdmocap.labeling.tracks import FlowField, GroupTracks, alive_table, order_crossings
 
 __all__ = [
@@ -395,6 +395,7 @@ def score_candidates(
     alive: IntArray | None = None,
     pairs: tuple[IntArray, IntArray] | None = None,
     head_z: FloatArray | None = None,
+    level: FloatArray | None = None,
 ) -> LinkCandidates:
     """Score every plausible link between the tracks ``keep``.
 
@@ -408,7 +409,10 @@ def score_candidates(
     of ``keep`` when already built. ``pairs``: score only these ``(before, after)``
     track pairs (those in the gates are returned). ``head_z``: head height of every
     group (:func:`~crowdmocap.labeling.stature.group_head_heights`); a link between two
-    heads of different heights costs extra (``link_height_weight_m_per_m``).
+    heads of different heights costs extra (``link_height_weight_m_per_m``). ``level``:
+    main level of every group (:func:`~crowdmocap.labeling.stature.group_levels`,
+    needs ``head_z``); a link between two groups at different levels costs extra
+    (``link_level_weight_m_per_m``, see :func:`~crowdmocap.labeling.stature.level_penalty`).
     A gated link's mismatch is weighed by :func:`gate_weight` (``link_cost_in_gates``)
     and its gap costs ``link_gap_cost_m`` times ``-log`` of that weight; the gates
     themselves are applied to the mismatch in metres.
@@ -522,6 +526,13 @@ def score_candidates(
             head_z, a, b,
             tolerance_m=options.link_height_tolerance_m,
             weight=options.link_height_weight_m_per_m,
+        )  # fmt: skip
+    weigh_levels = options.link_level_weight_m_per_m > 0
+    if head_z is not None and level is not None and a.size and weigh_levels:
+        cost = cost + level_penalty(
+            level, head_z, a, b,
+            tolerance_m=options.link_level_tolerance_m,
+            weight=options.link_level_weight_m_per_m,
         )  # fmt: skip
     # Single file: a link that swaps the walker with a neighbour, or hides it where
     # another track is seen, costs extra.
@@ -724,6 +735,7 @@ def link_groups(
     continuity: ContinuityLinks | None = None,
     extensions: TrackExtensions | None = None,
     head_z: FloatArray | None = None,
+    level: FloatArray | None = None,
 ) -> Linking:
     """Link the tracks ``keep`` into chains by a global assignment.
 
@@ -753,6 +765,9 @@ def link_groups(
     head_z
         Head height of every group, NaN unknown
         (:func:`~crowdmocap.labeling.stature.group_head_heights`).
+    level
+        Main level of every group
+        (:func:`~crowdmocap.labeling.stature.group_levels`), used with ``head_z``.
 
     Returns
     -------
@@ -772,6 +787,7 @@ def link_groups(
         extensions=extensions,
         alive=alive,
         head_z=head_z,
+        level=level,
     )
     n = tracks.n_groups
     # A track riding on another costs less to leave unlinked (see riding_tracks).
@@ -786,6 +802,7 @@ def link_groups(
                 tracks, keep, flow, frame_rate, options,
                 gate_scale=gate_scale * ORDER_WIDE_GATE, continuity=continuity,
                 extensions=extensions, alive=alive, pairs=(before, after), head_z=head_z,
+                level=level,
             )  # fmt: skip
 
         chosen, cand = _keep_single_file_order(

@@ -120,6 +120,10 @@ class LabelingOptions:
         :data:`~crowdmocap.labeling.stature.MAX_HEIGHT_COST_M`; see
         :mod:`~crowdmocap.labeling.stature`): two walkers hidden side by side are told
         apart by their statures. 0 turns it off.
+    link_level_weight_m_per_m, link_level_tolerance_m
+        The same for the groups' main levels (their shoulders' height, or a head's
+        alone: see :func:`~crowdmocap.labeling.stature.level_penalty`), which tell
+        apart the pieces of walkers that show no head. 0 turns it off.
     link_relax_scales
         With a known participant count and too many chains, the linking is re-run with
         gates and no-link cost scaled by each of these in turn (default: none; chains
@@ -335,6 +339,8 @@ class LabelingOptions:
     link_order_carry_s: float = 2.0
     link_height_weight_m_per_m: float = 10.0
     link_height_tolerance_m: float = 0.015
+    link_level_weight_m_per_m: float = 10.0
+    link_level_tolerance_m: float = 0.03
     link_relax_scales: tuple[float, ...] = ()
     assign_mean_distance_m: float = 0.15
     assign_max_distance_m: float = 0.35
@@ -494,7 +500,12 @@ class LabelingOptions:
                 f"Expected link_gap_cost_m >= 0 (0 turns the gap's cost off), "
                 f"but got {self.link_gap_cost_m!r}."
             )
-        for name in ("link_height_weight_m_per_m", "link_height_tolerance_m"):
+        for name in (
+            "link_height_weight_m_per_m",
+            "link_height_tolerance_m",
+            "link_level_weight_m_per_m",
+            "link_level_tolerance_m",
+        ):
             if not getattr(self, name) >= 0:
                 raise ConfigError(
                     f"Expected {name} >= 0 (weight 0 turns the height cost off), "

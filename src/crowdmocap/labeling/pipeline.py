@@ -45,7 +45,7 @@ from crowdmocap.labeling.naming import name_markers, split_jumps
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.overrides import Overrides
 from crowdmocap.labeling.parallel_groups import join_parallel_groups
-from crowdmocap.labeling.stature import group_head_heights
+from crowdmocap.labeling.stature import group_head_heights, group_levels
 from crowdmocap.labeling.tracks import GroupTracks, build_flow_field, build_group_tracks
 
 __all__ = ["label_capture", "participant_ids"]
@@ -217,6 +217,7 @@ def label_capture(
     continuity = continuity_links(cap, group, tracks, keep, options)
     # Statures: two walkers hidden side by side are told apart by their heads' heights.
     head_z = group_head_heights(cap, table, group, n_groups)
+    level = group_levels(cap, table, group, n_groups)
     # Short pieces (too short to link, no ghosts) say where a walker still was.
     spare = np.setdiff1d(np.flatnonzero(~static & (duration >= SPARE_MIN_DURATION_S)), keep)
     extensions = track_extensions(tracks, keep, spare, rate)
@@ -230,6 +231,7 @@ def label_capture(
         continuity=continuity,
         extensions=extensions,
         head_z=head_z,
+        level=level,
     )
     # Nobody seen for a while: the chains on both sides are linked in single-file order.
     linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
@@ -261,6 +263,7 @@ def label_capture(
             continuity=continuity,
             extensions=extensions,
             head_z=head_z,
+            level=level,
         )
         linking, bridged = link_across_common_gaps(tracks, keep, linking, rate, multi=is_multi)
     chain = linking.chain

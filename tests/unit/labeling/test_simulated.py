@@ -100,7 +100,9 @@ def test_other_marker_layouts_keep_their_bodies_together(rng, monkeypatch, role,
     (no two markers of one body 5-12 cm apart) N, or the head, is never grouped with the
     shoulders and walkers are split and mixed up; the gap measured on the trial's
     bodies keeps them whole (when written: 94.2 and 96.8 % to the right participant
-    with the fixed gap, 100 % with the measured (0.067, 0.12) and (0.05, 0.072))."""
+    with the fixed gap, 100 % with the measured (0.067, 0.12) and (0.05, 0.072)). The
+    fixed-gap run also leaves the groups' levels out of the links' costs: they now mend
+    much of the split by themselves (99.3 % on the first layout's seed)."""
     trial_module = importlib.import_module("crowdmocap.simulation.trial")
     monkeypatch.setattr(trial_module, "draw_bodies", _marker_layout(role, above))
     seed = int(rng.integers(1 << 31))
@@ -110,6 +112,6 @@ def test_other_marker_layouts_keep_their_bodies_together(rng, monkeypatch, role,
     assert np.isclose(high, gap[2], atol=0.01)
     assert scores.right_participant >= 0.995
     assert scores.right_name >= 0.98
-    fixed = LabelingOptions(group_height_gap_from_trial=False)
+    fixed = LabelingOptions(group_height_gap_from_trial=False, link_level_weight_m_per_m=0.0)
     before, _ = _run(np.random.default_rng(seed), 24, duration_s=20.0, labeling=fixed)
     assert before.right_participant < 0.98
