@@ -236,6 +236,11 @@ class LabelingOptions:
         :mod:`crowdmocap.labeling.parallel_groups`).
     parallel_max_height_difference_m, parallel_max_crowded_share
         See above.
+    name_head_max_miss_m, name_head_max_duration_s
+        A head fragment of at most ``name_head_max_duration_s`` whose mean offset from
+        the middle of its walker's shoulders misses the walker's usual one by more than
+        ``name_head_max_miss_m`` is a ghost beside the head (see
+        :mod:`crowdmocap.labeling.head_fit`). 0 turns it off.
     parallel_max_head_offset_m
         Nor are they joined when, together, they show a head standing farther than
         this from the middle of two shoulder-level markers on either side of a body
@@ -385,6 +390,8 @@ class LabelingOptions:
     parallel_max_height_difference_m: float = 0.03
     parallel_max_crowded_share: float = 0.02
     parallel_max_head_offset_m: float = 0.15
+    name_head_max_miss_m: float = 0.06
+    name_head_max_duration_s: float = 1.0
     parallel_min_pairs: int = 2
     assign_still_ratio: float = 0.5
     assign_rigid_range_m: float = 0.03
@@ -441,6 +448,7 @@ class LabelingOptions:
             "parallel_min_overlap_s",
             "parallel_max_height_difference_m",
             "parallel_max_head_offset_m",
+            "name_head_max_duration_s",
             "jump_distance_m",
             "jump_change_m",
             "name_continuity_gap_s",
@@ -499,6 +507,11 @@ class LabelingOptions:
             raise ConfigError(
                 f"Expected link_gap_cost_m >= 0 (0 turns the gap's cost off), "
                 f"but got {self.link_gap_cost_m!r}."
+            )
+        if not self.name_head_max_miss_m >= 0:
+            raise ConfigError(
+                f"Expected name_head_max_miss_m >= 0 (0 turns the check off), "
+                f"but got {self.name_head_max_miss_m!r}."
             )
         for name in (
             "link_height_weight_m_per_m",

@@ -34,6 +34,7 @@ from crowdmocap.labeling.ghosts import (
     still_in_moving_crowd,
 )
 from crowdmocap.labeling.grouping import find_fragment_pairs, group_fragments
+from crowdmocap.labeling.head_fit import misplaced_heads
 from crowdmocap.labeling.lane_order import claim_between_neighbours, walked_band
 from crowdmocap.labeling.linking import (
     continuity_links,
@@ -371,6 +372,9 @@ def label_capture(
     )
     marker = naming.marker.copy()
     conflict = naming.conflict.copy()
+    # A short head standing off its walker's head place is a ghost beside the head.
+    misplaced = misplaced_heads(cap, table, participant, marker, options)
+    marker[misplaced[~force[misplaced]]] = -1
 
     # Forced assignments.
     name_index = {n: k for k, n in enumerate(names)}
@@ -597,6 +601,7 @@ def label_capture(
         "n_links": int(linking.links.shape[0]),
         "n_chains_absorbed": len(absorbed),
         "n_static_reflections": int(static.sum() + lone_static.sum()),
+        "n_misplaced_heads": int(misplaced.size),
         "walked_band_m": band,
         "single_file": bool(single_file),
         "ghost_rule": options.ghost_rule,
