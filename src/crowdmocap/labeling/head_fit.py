@@ -24,6 +24,8 @@ __all__ = ["misplaced_heads"]
 
 #: Role indices (markers in role order H, L, R, N).
 HEAD, LEFT, RIGHT = 0, 1, 2
+#: Frames seen with both shoulders that a head fragment needs to be judged.
+MIN_FRAMES = 3
 
 
 def misplaced_heads(
@@ -53,10 +55,10 @@ def misplaced_heads(
         Indices of the misplaced head fragments, ascending.
     """
     none = np.zeros(0, dtype=np.int64)
-    if options.name_head_max_miss_m <= 0 or not np.any((participant >= 0) & (marker >= 0)):
+    labeled = (participant >= 0) & (marker >= 0)
+    if options.name_head_max_miss_m <= 0 or not labeled.any():
         return none
     n_p = int(participant.max()) + 1
-    labeled = (participant >= 0) & (marker >= 0)
     role = np.where(labeled, marker, -1)[table.fragment]
     who = np.where(labeled, participant, -1)[table.fragment]
     # Each shoulder's place on every participant-frame it is seen.
@@ -95,7 +97,3 @@ def misplaced_heads(
     short = capture.fragment_length <= options.name_head_max_duration_s * capture.frame_rate
     off = (count >= MIN_FRAMES) & short & (miss > options.name_head_max_miss_m)
     return np.flatnonzero(off).astype(np.int64)
-
-
-#: Frames seen with both shoulders that a head fragment needs to be judged.
-MIN_FRAMES = 3

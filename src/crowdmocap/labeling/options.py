@@ -236,11 +236,6 @@ class LabelingOptions:
         :mod:`crowdmocap.labeling.parallel_groups`).
     parallel_max_height_difference_m, parallel_max_crowded_share
         See above.
-    name_head_max_miss_m, name_head_max_duration_s
-        A head fragment of at most ``name_head_max_duration_s`` whose mean offset from
-        the middle of its walker's shoulders misses the walker's usual one by more than
-        ``name_head_max_miss_m`` is a ghost beside the head (see
-        :mod:`crowdmocap.labeling.head_fit`). 0 turns it off.
     parallel_max_head_offset_m
         Nor are they joined when, together, they show a head standing farther than
         this from the middle of two shoulder-level markers on either side of a body
@@ -253,6 +248,11 @@ class LabelingOptions:
         were seen close together: two parts of a turned body show three markers or more
         between them, two lone markers side by side (a neighbour's shoulder, or a ghost
         beside a shoulder) one pair. 1 joins on one pair.
+    name_head_max_miss_m, name_head_max_duration_s
+        A head fragment of at most ``name_head_max_duration_s`` whose mean offset from
+        the middle of its walker's shoulders misses the walker's usual one by more than
+        ``name_head_max_miss_m`` is a ghost beside the head (see
+        :mod:`crowdmocap.labeling.head_fit`). 0 turns it off.
     assign_still_m, assign_still_ratio
         A fragment that the grouping joined with other markers of a participant's chain
         stays that participant's whatever the drift limits above say (a body turned from

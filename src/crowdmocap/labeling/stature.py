@@ -8,6 +8,9 @@ deviation of 5 mm between the head fragments of one simulated walker; 3-9 mm bet
 half-second medians of the head markers of four real walking trials in
 ``../shared/data/c3d``, 23 mm on a fifth), while the statures of a crowd spread by
 7 cm (standard deviation of the 24-person CroMa file's walkers).
+:func:`group_head_heights` reads the head's height of every group that shows its
+head above its shoulders; :func:`height_penalty` turns the difference of two groups'
+heads into a link cost.
 
 A walker's shoulders stay at one height too, and most groups show no head: a lone
 shoulder, or a turned torso's two shoulders grouped apart. Each group's main level
@@ -16,9 +19,6 @@ shoulder, or a turned torso's two shoulders grouped apart. Each group's main lev
 on 99 % of them, the others by 4.5 cm in the median (61 % of them by more than 3 cm).
 A level alone may be a head's: a group that does not show its head above its
 shoulders is read either way.
-:func:`group_head_heights` reads the head's height of every group that shows its
-head above its shoulders; :func:`height_penalty` turns the difference of two groups'
-heads into a link cost.
 """
 
 from __future__ import annotations
