@@ -46,7 +46,7 @@ from crowdmocap.labeling.naming import name_markers, split_jumps
 from crowdmocap.labeling.options import LabelingOptions
 from crowdmocap.labeling.overrides import Overrides
 from crowdmocap.labeling.parallel_groups import join_parallel_groups
-from crowdmocap.labeling.stature import group_head_heights, group_levels
+from crowdmocap.labeling.stature import group_statures
 from crowdmocap.labeling.tracks import GroupTracks, build_flow_field, build_group_tracks
 
 __all__ = ["label_capture", "participant_ids"]
@@ -217,8 +217,7 @@ def label_capture(
     # Linking: one global assignment (optionally re-run with wider gates, see options).
     continuity = continuity_links(cap, group, tracks, keep, options)
     # Statures: two walkers hidden side by side are told apart by their heads' heights.
-    head_z = group_head_heights(cap, table, group, n_groups)
-    level = group_levels(cap, table, group, n_groups)
+    head_z, level = group_statures(cap, table, group, n_groups)
     # Short pieces (too short to link, no ghosts) say where a walker still was.
     spare = np.setdiff1d(np.flatnonzero(~static & (duration >= SPARE_MIN_DURATION_S)), keep)
     extensions = track_extensions(tracks, keep, spare, rate)

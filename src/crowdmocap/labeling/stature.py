@@ -35,6 +35,7 @@ __all__ = [
     "MIN_HEAD_S",
     "group_head_heights",
     "group_levels",
+    "group_statures",
     "height_penalty",
     "level_penalty",
 ]
@@ -78,10 +79,21 @@ def group_head_heights(
     FloatArray
         ``(n_groups,)`` head heights (m).
     """
+    return group_statures(capture, table, group, n_groups)[0]
+
+
+def group_statures(
+    capture: Capture, table: SampleTable, group: IntArray, n_groups: int
+) -> tuple[FloatArray, FloatArray]:
+    """Head height and main level of every group, from one pass over its fragments.
+
+    ``(head_z, level)``: :func:`group_head_heights` and :func:`group_levels` at once
+    (arguments as there).
+    """
     out = np.full(n_groups, np.nan)
     main, (g, z, w) = _main_levels(capture, table, group, n_groups)
     if g.size == 0:
-        return out
+        return out, main
     rise = z - main[g]
     head = (rise > HEAD_RISE_M[0]) & (rise < HEAD_RISE_M[1])
     level = np.abs(rise) < LEVEL_M
@@ -90,7 +102,7 @@ def group_head_heights(
     shows_level = np.bincount(g, level, minlength=n_groups) > 0
     ok = (head_w >= MIN_HEAD_S * capture.frame_rate) & shows_level
     out[ok] = head_z[ok] / head_w[ok]
-    return out
+    return out, main
 
 
 def _main_levels(
@@ -146,9 +158,17 @@ def height_penalty(
     ``weight`` times the difference beyond ``tolerance_m``, at most ``cap_m`` (a ghost
     taken for a head must not forbid a link); 0 where either head is unknown.
     """
-    dh = np.abs(head_z[before] - head_z[after])
-    penalty = np.minimum(weight * np.maximum(dh - tolerance_m, 0.0), cap_m)
-    return np.where(np.isfinite(dh), penalty, 0.0)
+    return _capped_cost(np.abs(head_z[before] - head_z[after]), tolerance_m, weight, cap_m)
+
+
+def _capped_cost(apart: FloatArray, tolerance_m: float, weight: float, cap_m: float) -> FloatArray:
+    """A link cost (m) from a difference ``apart`` (m).
+
+    ``weight`` times what ``apart`` exceeds ``tolerance_m`` by, at most ``cap_m``; 0 where
+    ``apart`` is not finite.
+    """
+    penalty = np.minimum(weight * np.maximum(apart - tolerance_m, 0.0), cap_m)
+    return np.asarray(np.where(np.isfinite(apart), penalty, 0.0))
 
 
 def _outside(x: FloatArray, low: float, high: float) -> FloatArray:
@@ -179,5 +199,4 @@ def level_penalty(
     head_after = np.where(np.isfinite(head_z[after]), np.inf, _outside(diff, *HEAD_RISE_M))
     head_before = np.where(np.isfinite(head_z[before]), np.inf, _outside(-diff, *HEAD_RISE_M))
     apart = np.minimum(np.abs(diff), np.minimum(head_after, head_before))
-    penalty = np.minimum(weight * np.maximum(apart - tolerance_m, 0.0), cap_m)
-    return np.asarray(np.where(np.isfinite(apart), penalty, 0.0))
+    return _capped_cost(apart, tolerance_m, weight, cap_m)

@@ -229,3 +229,25 @@ def ghost_fragments(
         out.append(np.column_stack((xy, z)))
         starts.append(int(rng.integers(0, n_frames - length)))
     return out, starts
+
+
+def lane_pieces(
+    pieces: list[tuple[int, int, float, float, float]],
+    lane: Lane,
+    frame_rate: float,
+    *,
+    speed_m_s: float = 0.0,
+) -> Capture:
+    """A capture of one point per piece ``(first, stop, s, d, z)``.
+
+    Each piece is seen on frames ``first`` to ``stop - 1`` at lateral offset ``d`` and
+    height ``z``, along the lane at ``s + speed_m_s * t`` (``t`` the frame's time: pieces
+    with one ``s`` move together); standing by default, the levels exact.
+    """
+    n = max(stop for _, stop, *_ in pieces)
+    dense = np.full((n, len(pieces), 3), np.nan)
+    for k, (a, b, s, d, z) in enumerate(pieces):
+        s_t = s + speed_m_s * np.arange(a, b) / frame_rate
+        dense[a:b, k, :2] = lane.from_lane(s_t, np.full(b - a, d))
+        dense[a:b, k, 2] = z
+    return Capture.from_dense(dense, [f"*{k}" for k in range(len(pieces))], frame_rate, units="m")

@@ -10,19 +10,15 @@ from crowdmocap.labeling import LabelingOptions
 from crowdmocap.labeling._tables import SampleTable
 from crowdmocap.labeling.head_fit import misplaced_heads
 
+from ._scenes import lane_pieces
+
 LANE = CircleLane(2.0)
 RATE = 120.0
 
 
 def _capture(pieces: list[tuple[int, int, float, float, float]]) -> Capture:
-    """One point per piece ``(first, stop, s, d, z)``, walking along the lane at 1 m/s."""
-    n = max(stop for _, stop, *_ in pieces)
-    dense = np.full((n, len(pieces), 3), np.nan)
-    for k, (a, b, s, d, z) in enumerate(pieces):
-        s_t = s + np.arange(a, b) / RATE
-        dense[a:b, k, :2] = LANE.from_lane(s_t, np.full(b - a, d))
-        dense[a:b, k, 2] = z
-    return Capture.from_dense(dense, [f"*{k}" for k in range(len(pieces))], RATE, units="m")
+    """One point per piece, walking along the lane at 1 m/s."""
+    return lane_pieces(pieces, LANE, RATE, speed_m_s=1.0)
 
 
 def test_a_short_head_beside_the_walkers_head_place_is_a_ghost():

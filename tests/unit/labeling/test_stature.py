@@ -19,18 +19,15 @@ from crowdmocap.labeling.stature import (
 )
 from crowdmocap.labeling.tracks import FlowField, build_group_tracks
 
+from ._scenes import lane_pieces
+
 LANE = CircleLane(2.0)
 RATE = 120.0
 
 
 def _capture(pieces: list[tuple[int, int, float, float, float]]) -> Capture:
-    """One point per piece ``(first, stop, s, d, z)``, standing (the levels are exact)."""
-    n = max(stop for _, stop, *_ in pieces)
-    dense = np.full((n, len(pieces), 3), np.nan)
-    for k, (a, b, s, d, z) in enumerate(pieces):
-        dense[a:b, k, :2] = LANE.from_lane(np.full(b - a, s), np.full(b - a, d))
-        dense[a:b, k, 2] = z
-    return Capture.from_dense(dense, [f"*{k}" for k in range(len(pieces))], RATE, units="m")
+    """One point per piece, standing (the levels are exact)."""
+    return lane_pieces(pieces, LANE, RATE)
 
 
 def test_a_group_has_a_head_height_only_when_it_shows_its_head_above_its_shoulders():
