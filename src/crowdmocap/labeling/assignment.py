@@ -521,7 +521,6 @@ def _sole_free(
     groups: IntArray,
     tracks: GroupTracks,
     bodies: NDArray[np.bool_] | None,
-    max_overlap: float,
     near_m: float,
     min_frames: int,
     max_cost_m: float,
@@ -653,7 +652,7 @@ def absorb_leftovers(
                 continue
             # One group no one takes by distance: whom the number leaves free.
             best = _sole_free(
-                overlap, reach, together, groups, tracks, bodies, max_overlap, max_cost_m,
+                overlap, reach, together, groups, tracks, bodies, max_cost_m,
                 round(sole_min_s * frame_rate), sole_max_cost_m,
             )  # fmt: skip
             if best < 0:
